@@ -146,11 +146,19 @@ def slave_variables(slave) -> list[dict]:
     return out
 
 
+#: what a Python slave FMU bundles: the package's top-level modules and these files / sub-packages (the slave
+#: contract, the controllers and the learning core); the rest (plant, fmi, cosim master, hybrid, paper, cli) is
+#: never needed inside a controller FMU.
+BUNDLED = ("cosim/__init__.py", "cosim/slave.py", "control", "learning")
+
+
 def _copy_package(dest: Path) -> None:
-    """Copy the lsffc_cosim sources (Python files only) so the FMU does not need lsffc-cosim installed."""
-    for src in PACKAGE_DIR.rglob("*.py"):
+    """Copy the lsffc_cosim sources a slave needs so the FMU does not need lsffc-cosim installed."""
+    for src in sorted(PACKAGE_DIR.rglob("*.py")):
         rel = src.relative_to(PACKAGE_DIR)
-        if "__pycache__" in rel.parts or rel.parts[0] == "cli":
+        if "__pycache__" in rel.parts:
+            continue
+        if len(rel.parts) > 1 and not any(rel.as_posix() == b or rel.parts[0] == b for b in BUNDLED):
             continue
         target = dest / "lsffc_cosim" / rel
         target.parent.mkdir(parents=True, exist_ok=True)
