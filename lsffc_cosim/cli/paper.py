@@ -1,0 +1,53 @@
+"""`lsffc-cosim paper STUDY`: the paper's reproductions.
+
+``numerical`` (section 4.2): Table 1 protocols through the sharghi2020 actuator FMU, a tuned PIDF and LS-SVM
+Models 1-3 (Table 2) as feed-forward controllers, all through the co-simulation master; writes ``table3.md``,
+``table3.csv``, ``fig8_model1.png``, ``fig9_model2.png``, ``fig10_model3.png``, ``fig_untrained_chirp.png`` and
+``summary.json`` into ``--out``. ``experimental`` (section 4.3) is added by its own module when present.
+"""
+from __future__ import annotations
+
+import importlib
+
+from ..progress import log
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("paper", help="reproduce the paper's studies (numerical, experimental)",
+                              description=__doc__)
+    studies = p.add_subparsers(dest="study", metavar="STUDY")
+    n = studies.add_parser(
+        "numerical", help="section 4.2: PIDF vs LS-SVM feed-forward on the actuator FMU (Table 3, Figs. 8-10)",
+        description="Paper section 4.2 end to end: Table 1 voltages -> sharghi2020 actuator FMU (open loop) -> "
+                    "reference displacements; PIDF tuned by ITAE on the training references; LS-SVM Models 1-3 "
+                    "(Table 2; paper configuration and variants) as feed-forward controllers; normalized error "
+                    "(Eq. 7) over the steady state. Records at 1 kHz; about 2-3 minutes (seconds with --quick).")
+    n.add_argument("--out", required=True, help="output folder (created if missing)")
+    n.add_argument("--quick", action="store_true",
+                   help="reduced configuration: shorter records, 20 stop operators, no CSA tuning")
+    n.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    n.set_defaults(func=_numerical)
+    try:
+        exp = importlib.import_module(f"{__package__}.paper_experimental")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__package__}.paper_experimental":
+            raise
+    else:
+        exp.register(studies)
+    p.set_defaults(func=lambda args: _no_study(p, args))
+
+
+def _no_study(parser, args) -> int:
+    parser.print_help()
+    return 2
+
+
+def _numerical(args) -> int:
+    from ..paper.numerical import run_numerical_study
+
+    summary = run_numerical_study(args.out, quick=args.quick, progress=not args.quiet)
+    for r in summary["rows"]:
+        log(f"model {r['model']} Data #{r['test']}: PIDF {r['pid_max_steady_ne_pct']:.3f} %  "
+            f"LS-SVM {r['lssvm_max_steady_ne_pct']:.3f} %", not args.quiet)
+    print(f"{args.out}/table3.md  (summary: {args.out}/summary.json, {summary['elapsed_s']:.1f} s)")
+    return 0

@@ -1,0 +1,350 @@
+"""Numerical study of the paper (§4.2): PIDF vs LS-SVM feed-forward on the sharghi2020 actuator FMU.
+
+Data path (every arrow goes through the co-simulation master and the plant FMU, never a formula of our own):
+
+1. Table 1 voltage -> plant FMU (open loop, inner loop off)                    -> reference displacement x_ref
+2. PIDF tuned by ITAE on the training references (`lsffc_cosim.control.pidf.tune_pidf`, on the plant's
+   linearisation `linear_state_space`); then x_ref -> PIDF -> plant FMU           -> applied displacement x_pid
+3. LS-SVM inverse models 1-3 (Table 2) fitted on (x_ref, V) of their training sets; then
+   x_ref -> feed-forward controller (model) -> plant FMU                        -> applied displacement x_ff
+4. normalized error (Eq. 7) of x_pid and x_ff against x_ref, maximum over the steady state, means per model.
+
+LS-SVM variants (each model is fitted once per variant; ``best`` picks which one fills the main column):
+
+* ``paper``:  RBF kernel, 100 stop operators of x, features [x, xdot, stops], hyper-parameters by CSA +
+  Nelder-Mead (the paper's configuration).
+* ``linear``: the same features with the linear kernel.
+* further variants are listed in `VARIANTS` with their descriptions; the report names the best.
+
+Training samples: the LS-SVM trains on both training records (2 x 16-20k samples at 1 kHz), subsampled by a
+fixed stride to at most ``max_train_samples`` rows (the feature rows are computed on the full-rate record first,
+so stop-operator memory and derivatives are exact; only the regression sees fewer rows).
+
+Summary schema (``summary.json``)::
+
+    {"rows": [{"model": 1, "test": 2, "pid_max_steady_ne_pct": .., "lssvm_max_steady_ne_pct": ..,
+               "lssvm_<variant>_max_steady_ne_pct": .., "paper_lssvm_max_steady_ne_pct": ..}, ...],
+     "means": {"1": {same keys, mean over the model's tests}, ...},
+     "untrained": [{"model": .., "excitation": .., same keys}, ...],
+     "variants": {name: {"description": .., "kwargs": .., "fit_s": ..}}, "best_variant": name,
+     "pidf": {"parameters": .., "cost": .., "method": ..},
+     "config": {...}, "targets": {...}, "elapsed_s": ..}
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, RunError
+from ..progress import log
+from . import report
+from .metrics import max_steady_ne_pct, normalized_error
+from .protocols import CHIRP, DT, PAPER_TABLE3, PAPER_TABLE3_MEAN, TABLE1, TABLE2, Protocol
+
+#: LS-SVM variants: InverseHysteresisModel keyword arguments + a description for the report
+VARIANTS: dict[str, dict] = {
+    "paper": {"kwargs": {"n_operators": 100, "kernel": "rbf", "tune": True},
+              "description": "paper configuration: RBF kernel, 100 stop operators, [x, xdot, stops], CSA + Nelder-Mead"},
+    "linear": {"kwargs": {"n_operators": 100, "kernel": "linear", "tune": True},
+               "description": "linear kernel, 100 stop operators, [x, xdot, stops]"},
+}
+BEST_VARIANT = "paper"
+
+
+@dataclass
+class StudyConfig:
+    """Everything the study depends on (the defaults are the reported configuration)."""
+
+    plant: str = "sharghi2020"
+    plant_variant: str = "linear"
+    dt: float = DT
+    protocols: dict = field(default_factory=lambda: dict(TABLE1))
+    models: dict = field(default_factory=lambda: dict(TABLE2))
+    untrained: Protocol | None = CHIRP
+    variants: dict = field(default_factory=lambda: {k: dict(v) for k, v in VARIANTS.items()})
+    best_variant: str = BEST_VARIANT
+    max_train_samples: int = 4000
+    pidf_max_evaluations: int = 600
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return {
+            "plant": self.plant, "plant_variant": self.plant_variant, "dt": self.dt,
+            "sample_rate_hz": round(1.0 / self.dt, 6),
+            "skip_cycles": sorted({p.skip_cycles for p in self.protocols.values()}),
+            "protocols": {n: {"equation": p.equation, "duration_s": p.duration, "samples": len(p.time(self.dt)),
+                              "steady_start_s": p.skip_cycles * p.period} for n, p in self.protocols.items()},
+            "untrained": None if self.untrained is None else {
+                "excitation": self.untrained.label, "equation": self.untrained.equation,
+                "duration_s": self.untrained.duration,
+                "steady_start_s": self.untrained.skip_cycles * self.untrained.period},
+            "models": {m: {"train": list(s.train), "test": list(s.test)} for m, s in self.models.items()},
+            "max_train_samples": self.max_train_samples, "seed": self.seed,
+        }
+
+
+def quick_config() -> StudyConfig:
+    """Reduced configuration (``--quick``): shorter records, 20 stop operators, no CSA tuning."""
+    protos = {}
+    for n, p in TABLE1.items():
+        protos[n] = p.shortened(14.0 if p.kind == "ramp-sine" else 3.2 * p.period)
+    variants = {
+        "paper": {"kwargs": {"n_operators": 20, "kernel": "rbf", "tune": False},
+                  "description": "RBF kernel, 20 stop operators, fixed hyper-parameters (quick)"},
+        "linear": {"kwargs": {"n_operators": 20, "kernel": "linear", "tune": False},
+                   "description": "linear kernel, 20 stop operators (quick)"},
+    }
+    return StudyConfig(protocols=protos, untrained=CHIRP.shortened(10.0), variants=variants,
+                       max_train_samples=1500, pidf_max_evaluations=200)
+
+
+# -- co-simulation runs ----------------------------------------------------------------------------------
+
+def _sampled(t: np.ndarray, values: np.ndarray):
+    """Input function for the master: the sample at the nearest grid time (the master asks exactly at grid times,
+    so this is the zero-order hold of the record without floating-point edge effects)."""
+    t = np.asarray(t, float)
+    values = np.asarray(values, float)
+    t0, h = float(t[0]), float(t[1] - t[0])
+
+    def f(tq):
+        k = np.clip(np.rint((np.asarray(tq, float) - t0) / h).astype(int), 0, values.size - 1)
+        return values[k]
+
+    return f
+
+
+class Runner:
+    """Runs the three loops of Fig. 5/7 through the master with a fresh plant FMU slave per run."""
+
+    def __init__(self, fmu_path: Path, dt: float):
+        self.fmu_path = Path(fmu_path)
+        self.dt = float(dt)
+
+    def _plant(self):
+        from ..cosim.fmu_slave import FMUSlave
+
+        return FMUSlave(self.fmu_path, "plant", parameters={"inner_loop": False})
+
+    def _run(self, slaves, connections, stop, inputs, record):
+        from ..cosim.master import Master
+
+        master = Master(slaves, connections, self.dt)
+        try:
+            res = master.run(stop, inputs=inputs, record=record)
+        finally:
+            for s in slaves.values():
+                s.close()
+        return np.asarray(res.time), {r: np.asarray(res[r]) for r in record}
+
+    def open_loop(self, protocol: Protocol):
+        """(t, V, x): the protocol voltage fed open loop into the plant."""
+        stop = protocol.time(self.dt)[-1]
+        t, rec = self._run({"plant": self._plant()}, [], stop, {"plant.u_valve": protocol.voltage},
+                           ["plant.x", "plant.u_valve"])
+        return t, rec["plant.u_valve"], rec["plant.x"]
+
+    def pid(self, params: dict, t: np.ndarray, x_ref: np.ndarray):
+        from ..control.pidf import PIDF
+
+        slaves = {"pidf": PIDF("pidf", params), "plant": self._plant()}
+        conns = [("plant.x", "pidf.x"), ("pidf.u", "plant.u_valve")]
+        tt, rec = self._run(slaves, conns, t[-1], {"pidf.x_ref": _sampled(t, x_ref)}, ["plant.x", "pidf.u"])
+        return _check_grid(t, tt, rec["plant.x"], "PIDF run"), rec["pidf.u"]
+
+    def feedforward(self, model, t: np.ndarray, x_ref: np.ndarray):
+        """Predicted voltage -> plant. Through the FeedForwardController slave when it exists, else the model's
+        batch prediction as a master input table (the same numbers: streaming and batch are bit-identical)."""
+        try:
+            from ..control.feedforward import FeedForwardController
+        except ImportError:
+            FeedForwardController = None
+        if FeedForwardController is not None:
+            slaves = {"ff": FeedForwardController(model, name="ff"), "plant": self._plant()}
+            conns = [("ff.u", "plant.u_valve")]
+            tt, rec = self._run(slaves, conns, t[-1], {"ff.x_des": _sampled(t, x_ref)}, ["plant.x", "ff.u"])
+            return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), rec["ff.u"]
+        v = model.predict(x_ref, self.dt)
+        tt, rec = self._run({"plant": self._plant()}, [], t[-1], {"plant.u_valve": _sampled(t, v)}, ["plant.x"])
+        return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), v
+
+
+def _check_grid(t, tt, x, what):
+    if tt.shape != t.shape or np.max(np.abs(tt - t)) > 1e-9:
+        raise RunError(f"{what}: the master returned {tt.size} samples, expected {t.size} on the same grid")
+    if not np.all(np.isfinite(x)):
+        raise RunError(f"{what}: the plant displacement is not finite")
+    return x
+
+
+# -- the study -------------------------------------------------------------------------------------------
+
+def _fit_model(kwargs: dict, segments, dt: float, max_rows: int, seed: int):
+    from ..learning.inverse import InverseHysteresisModel
+
+    kw = dict(kwargs)
+    model = InverseHysteresisModel(**kw, random_state=seed, max_train_samples=max_rows) \
+        if _accepts(InverseHysteresisModel, ("random_state", "max_train_samples")) else InverseHysteresisModel(**kw)
+    xs = [s[0] for s in segments]
+    vs = [s[1] for s in segments]
+    model.fit(xs, vs, dt)
+    return model
+
+
+def _accepts(cls, names) -> bool:
+    import inspect
+
+    params = inspect.signature(cls.__init__).parameters
+    return all(n in params for n in names)
+
+
+def _ne_metrics(protocol: Protocol, t, x_ref, x):
+    return max_steady_ne_pct(t, x_ref, x, protocol.period, protocol.skip_cycles)
+
+
+def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None) -> dict:
+    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json); returns the summary."""
+    t_start = time.perf_counter()
+    cfg = config or (quick_config() if quick else StudyConfig())
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.best_variant not in cfg.variants:
+        raise InputError(f"best_variant {cfg.best_variant!r} is not one of the variants {sorted(cfg.variants)}")
+    say = (lambda m: log(f"[paper numerical] {m}", progress))
+
+    from ..plant.build import build_actuator_fmu
+    from ..plant.model import linear_state_space
+    from ..plant.params import load_params
+
+    say(f"building / loading the {cfg.plant} actuator FMU (FMI 2.0 CS, cached)")
+    fmu = build_actuator_fmu(cfg.plant, fmi=2, variant=cfg.plant_variant)
+    runner = Runner(fmu, cfg.dt)
+
+    # 1. reference data: Table 1 protocols open loop through the plant FMU
+    needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
+    data = {}
+    for i, n in enumerate(needed):
+        p = cfg.protocols[n]
+        say(f"step 1/4 open-loop reference {p.label} ({p.equation}, {p.duration:g} s)  [{i + 1}/{len(needed)}]")
+        data[n] = runner.open_loop(p)
+    chirp = None
+    if cfg.untrained is not None:
+        say(f"step 1/4 open-loop reference {cfg.untrained.label}")
+        chirp = runner.open_loop(cfg.untrained)
+
+    # 2. PIDF: tune on the training references, run on every test set
+    params = load_params(cfg.plant)
+    A, B, C, D = (np.asarray(m, float) for m in linear_state_space(params, inner_loop=False))
+    plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
+    train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
+    say(f"step 2/4 tuning the PIDF (ITAE on {len(train_refs)} training references, linearised plant)")
+    from ..control.pidf import tune_pidf
+
+    tuning = tune_pidf(plant_ss, train_refs, cfg.dt, max_evaluations=cfg.pidf_max_evaluations)
+    say("        gains: " + ", ".join(f"{k}={v:.4g}" for k, v in tuning.parameters.items()))
+    tests = sorted({n for s in cfg.models.values() for n in s.test})
+    pid = {}
+    for i, n in enumerate(tests):
+        say(f"step 2/4 PID-controlled plant on {cfg.protocols[n].label}  [{i + 1}/{len(tests)}]")
+        t, _, x_ref = data[n]
+        pid[n] = runner.pid(tuning.parameters, t, x_ref)[0]
+    pid_chirp = runner.pid(tuning.parameters, chirp[0], chirp[2])[0] if chirp is not None else None
+
+    # 3. LS-SVM models x variants: fit, then feed-forward runs
+    ff: dict[tuple[str, int, int | str], np.ndarray] = {}
+    variant_info = {}
+    for vname, vspec in cfg.variants.items():
+        fit_s = 0.0
+        for m, spec in cfg.models.items():
+            say(f"step 3/4 LS-SVM {vname}: fitting model {m} on Data #{', #'.join(map(str, spec.train))}")
+            t0 = time.perf_counter()
+            segs = [(data[n][2], data[n][1]) for n in spec.train]
+            model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.max_train_samples, cfg.seed)
+            fit_s += time.perf_counter() - t0
+            for n in spec.test:
+                t, _, x_ref = data[n]
+                ff[(vname, m, n)] = runner.feedforward(model, t, x_ref)[0]
+            if chirp is not None:
+                ff[(vname, m, "chirp")] = runner.feedforward(model, chirp[0], chirp[2])[0]
+            say(f"        model {m} ({vname}) done")
+        variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
+                               "fit_s": round(fit_s, 2)}
+
+    # 4. metrics and report
+    say("step 4/4 metrics, Table 3, figures, summary")
+    rows = []
+    for m, spec in cfg.models.items():
+        for n in spec.test:
+            p = cfg.protocols[n]
+            t, _, x_ref = data[n]
+            row = {"model": m, "test": n, "pid_max_steady_ne_pct": _ne_metrics(p, t, x_ref, pid[n])}
+            for vname in cfg.variants:
+                row[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, ff[(vname, m, n)])
+            row["lssvm_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
+            row["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3.get((m, n))
+            rows.append(row)
+    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
+    means = {}
+    for m in cfg.models:
+        mr = [r for r in rows if r["model"] == m]
+        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
+                         for k in keys}
+        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
+    untrained = []
+    if chirp is not None:
+        t, _, x_ref = chirp
+        for m in cfg.models:
+            r = {"model": m, "excitation": cfg.untrained.label,
+                 "pid_max_steady_ne_pct": _ne_metrics(cfg.untrained, t, x_ref, pid_chirp)}
+            for vname in cfg.variants:
+                r[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(cfg.untrained, t, x_ref, ff[(vname, m, "chirp")])
+            r["lssvm_max_steady_ne_pct"] = r[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
+            untrained.append(r)
+
+    elapsed = time.perf_counter() - t_start
+    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
+    summary = {
+        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
+        "rows": rows, "means": means, "untrained": untrained,
+        "variants": variant_info, "best_variant": cfg.best_variant,
+        "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
+        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick)},
+        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
+                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
+                    "elapsed_le_180_s": elapsed <= 180.0},
+        "elapsed_s": elapsed,
+    }
+    _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
+    summary["elapsed_s"] = time.perf_counter() - t_start
+    summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
+    report.write_table3(out, summary)
+    report.write_summary(out, summary)
+    say(f"done in {summary['elapsed_s']:.1f} s -> {out / 'table3.md'}")
+    return report._jsonable(summary)
+
+
+FIGURE_NAMES = {1: "fig8_model1.png", 2: "fig9_model2.png", 3: "fig10_model3.png"}
+
+
+def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp):
+    v = cfg.best_variant
+    for m, spec in cfg.models.items():
+        panels = []
+        for n in spec.test:
+            p = cfg.protocols[n]
+            t, _, x_ref = data[n]
+            panels.append({"label": f"{p.label}: {p.equation}", "t": t,
+                           "ne_pid": normalized_error(x_ref, pid[n]), "ne_lssvm": normalized_error(x_ref, ff[(v, m, n)]),
+                           "steady_start": p.skip_cycles * p.period})
+        name = FIGURE_NAMES.get(m, f"fig_model{m}.png")
+        report.plot_ne_figure(out / name, f"Normalized error of Model {m} (LS-SVM {v}) and the PIDF", panels)
+    if chirp is not None:
+        t, _, x_ref = chirp
+        panels = [{"label": f"Model {m} on {cfg.untrained.label}", "t": t,
+                   "ne_pid": normalized_error(x_ref, pid_chirp), "ne_lssvm": normalized_error(x_ref, ff[(v, m, "chirp")]),
+                   "steady_start": cfg.untrained.skip_cycles * cfg.untrained.period} for m in cfg.models]
+        report.plot_ne_figure(out / "fig_untrained_chirp.png", "Excitation none of the models was trained on", panels)

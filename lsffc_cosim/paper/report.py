@@ -1,0 +1,156 @@
+"""Writers for the numerical study's report: Table 3 (Markdown + CSV), Figures 8-10-like PNGs, summary.json.
+
+Every file is written to a temporary name in the output folder and renamed, so a reader never sees half a file.
+The numbers come in as a summary dict (schema in `lsffc_cosim.paper.numerical`); nothing here computes results.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+
+
+def write_atomic(path: Path, data: str | bytes) -> Path:
+    path = Path(path)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    if isinstance(data, str):
+        tmp.write_text(data, encoding="utf-8")
+    else:
+        tmp.write_bytes(data)
+    tmp.replace(path)
+    return path
+
+
+def _fmt(v, digits: int = 2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+def table3_columns(variants: Iterable[str]) -> list[tuple[str, str]]:
+    """(row key, header) pairs of Table 3, in order."""
+    cols = [("model", "Model"), ("test", "Test data"), ("pid_max_steady_ne_pct", "PIDF (%)"),
+            ("lssvm_max_steady_ne_pct", "LS-SVM best (%)")]
+    for v in variants:
+        cols.append((f"lssvm_{v}_max_steady_ne_pct", f"LS-SVM {v} (%)"))
+    cols.append(("paper_lssvm_max_steady_ne_pct", "paper LS-SVM (%)"))
+    return cols
+
+
+def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
+    """``table3.md`` and ``table3.csv``: one row per (model, test data set), then the mean of each model."""
+    out_dir = Path(out_dir)
+    variants = list(summary.get("variants", {}))
+    cols = table3_columns(variants)
+    rows = list(summary["rows"])
+    means = summary.get("means", {})
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([k for k, _ in cols])
+    for r in rows:
+        w.writerow([r.get(k, "") if k in ("model", "test") else _csv_num(r.get(k)) for k, _ in cols])
+    for m, mv in means.items():
+        w.writerow([m, "mean"] + [_csv_num(mv.get(k)) for k, _ in cols[2:]])
+    csv_path = write_atomic(out_dir / "table3.csv", buf.getvalue())
+
+    lines = ["# Table 3 (reproduction): maximum steady-state normalized error (%)", ""]
+    cfg = summary.get("config", {})
+    best = summary.get("best_variant", "")
+    lines.append(f"Plant: `{cfg.get('plant', '?')}`, {cfg.get('sample_rate_hz', '?')} Hz, steady state = after "
+                 f"{cfg.get('skip_cycles', '?')} periods of the protocol. LS-SVM best = `{best}`. "
+                 "Paper column: Sharghi et al. 2020, Table 3 (LS-SVM).")
+    lines.append("")
+    lines.append("| " + " | ".join(h for _, h in cols) + " |")
+    lines.append("|" + "---|" * len(cols))
+    for r in rows:
+        cells = [str(r["model"]), f"Data #{r['test']}"] + [_fmt(r.get(k)) for k, _ in cols[2:]]
+        lines.append("| " + " | ".join(cells) + " |")
+    for m, mv in means.items():
+        cells = [f"**{m}**", "mean"] + [_fmt(mv.get(k)) for k, _ in cols[2:]]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    if variants:
+        lines.append("Variants:")
+        lines.append("")
+        for v, spec in summary["variants"].items():
+            lines.append(f"- `{v}`: {spec.get('description', '')}")
+        lines.append("")
+    untrained = summary.get("untrained", [])
+    if untrained:
+        ucols = [("pid_max_steady_ne_pct", "PIDF (%)"), ("lssvm_max_steady_ne_pct", "LS-SVM best (%)")] + \
+            [(f"lssvm_{v}_max_steady_ne_pct", f"LS-SVM {v} (%)") for v in variants]
+        lines.append(f"## Excitation none of the models was trained on: {untrained[0].get('excitation', '')}")
+        lines.append("")
+        lines.append("| Model | " + " | ".join(h for _, h in ucols) + " |")
+        lines.append("|---|" + "---|" * len(ucols))
+        for r in untrained:
+            lines.append(f"| {r['model']} | " + " | ".join(_fmt(r.get(k)) for k, _ in ucols) + " |")
+        lines.append("")
+    if "pidf" in summary:
+        p = summary["pidf"]["parameters"]
+        lines.append("PIDF gains (" + summary["pidf"].get("method", "") + "): " +
+                     ", ".join(f"{k} = {v:.4g}" for k, v in p.items()))
+        lines.append("")
+    if "elapsed_s" in summary:
+        lines.append(f"Run time: {summary['elapsed_s']:.1f} s.")
+    md_path = write_atomic(out_dir / "table3.md", "\n".join(lines) + "\n")
+    return md_path, csv_path
+
+
+def _csv_num(v) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return ""
+    return repr(float(v))
+
+
+def write_summary(out_dir: Path, summary: Mapping) -> Path:
+    return write_atomic(Path(out_dir) / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
+
+
+def _jsonable(v):
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def plot_ne_figure(path: Path, title: str, panels: list[dict]) -> Path:
+    """One figure in the style of the paper's Figs. 8-10: normalized error (%) against time, PID vs LS-SVM.
+
+    ``panels``: ``{"label", "t", "ne_pid", "ne_lssvm", "steady_start"}`` (NE as fractions).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = max(len(panels), 1)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.6 * n), squeeze=False)
+    for ax, p in zip(axes[:, 0], panels):
+        ax.plot(p["t"], 100 * np.asarray(p["ne_pid"]), lw=0.9, label="PID-controlled")
+        ax.plot(p["t"], 100 * np.asarray(p["ne_lssvm"]), lw=0.9, label="LS-SVM feed-forward")
+        if p.get("steady_start") is not None:
+            ax.axvline(p["steady_start"], color="0.5", ls=":", lw=0.8, label="steady state from")
+        ax.set_title(p["label"], fontsize=9)
+        ax.set_ylabel("NE (%)")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=8, loc="upper right")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return write_atomic(Path(path), buf.getvalue())
