@@ -1,0 +1,119 @@
+"""Physical-substructure periphery of the vRTHS benchmark: sensors, A/D-D/A converters, the force delay.
+
+Benchmark values (actuator-and-benchmark.md §2.2): band-limited white noise on the displacement (std 1.6e-5 m:
+noise power 6.25e-14 at 1/4096 s) and on the force (std 2.18 N: power 1.16e-3); A/D and D/A on every controller
+input and output saturate at +-3.8 and quantize with a step of 1/2^18 (applied to the signal in its SI unit, as
+the benchmark does); the measured force reaches the numerical substructure one sample late.
+
+The actuator + specimen itself is the plant FMU (`lsffc_cosim.plant.build.build_actuator_fmu("benchmark2020")`);
+these slaves sit between it, the structure and the controller.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..cosim.slave import Slave
+from ..errors import InputError
+
+ADC_LIMIT = 3.8
+ADC_QUANTUM = 2.0 ** -18
+X_NOISE_STD = math.sqrt(6.25e-14 * 4096)    # m
+F_NOISE_STD = math.sqrt(1.16e-3 * 4096)     # N
+
+
+def convert(x: float, quantum: float = ADC_QUANTUM, limit: float = ADC_LIMIT) -> float:
+    """A/D or D/A: saturate at +-limit, then round to the nearest multiple of ``quantum`` (0 disables a stage)."""
+    if limit > 0:
+        x = limit if x > limit else (-limit if x < -limit else x)
+    if quantum > 0:
+        x = quantum * math.floor(x / quantum + 0.5)
+    return x
+
+
+def convert_array(x, quantum: float = ADC_QUANTUM, limit: float = ADC_LIMIT) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if limit > 0:
+        x = np.clip(x, -limit, limit)
+    if quantum > 0:
+        x = quantum * np.floor(x / quantum + 0.5)
+    return x
+
+
+class Converter(Slave):
+    """A D/A (or A/D) converter: input ``in``, output ``out`` = saturated and quantized ``in`` (feedthrough)."""
+
+    inputs = {"in": 0.0}
+    outputs = {"out": 0.0}
+    parameters = {"quantum": ADC_QUANTUM, "limit": ADC_LIMIT}
+    feedthrough = {"out": {"in"}}
+
+    def _outputs(self):
+        v = self.values
+        v["out"] = convert(v["in"], v["quantum"], v["limit"])
+
+    def _do_step(self, t, h):
+        pass
+
+
+class Sensors(Slave):
+    """Measurement chain of the rig.
+
+    Inputs: ``x`` (actuator displacement, m), ``force`` (specimen force, N), ``x_t`` (target from the numerical
+    substructure, m). Outputs: ``x_m`` = A/D(x + noise) and ``x_t_q`` = A/D(x_t) for the controller; ``f_e`` = force
+    + noise, ``force_delay`` samples late, for the numerical substructure. Parameters: ``x_noise_std``,
+    ``f_noise_std`` (0 disables), ``seed``, ``force_delay`` (samples, >= 0), ``quantum``, ``limit``.
+    """
+
+    inputs = {"x": 0.0, "force": 0.0, "x_t": 0.0}
+    outputs = {"x_m": 0.0, "f_e": 0.0, "x_t_q": 0.0}
+    parameters = {"x_noise_std": X_NOISE_STD, "f_noise_std": F_NOISE_STD, "seed": 0, "force_delay": 1,
+                  "quantum": ADC_QUANTUM, "limit": ADC_LIMIT}
+
+    @property
+    def feedthrough(self):
+        ft = {"x_m": {"x"}, "x_t_q": {"x_t"}}
+        if int(self.values.get("force_delay", 1)) == 0:
+            ft["f_e"] = {"force"}
+        return ft
+
+    def _setup(self, t0):
+        v = self.values
+        d = v["force_delay"]
+        if int(d) != d or d < 0:
+            raise InputError(f"{self.name}: force_delay must be an integer >= 0 samples, got {d}")
+        for k in ("x_noise_std", "f_noise_std"):
+            if not (v[k] >= 0 and math.isfinite(v[k])):
+                raise InputError(f"{self.name}: {k} must be >= 0, got {v[k]}")
+        self._rng = np.random.default_rng(int(v["seed"]))
+        self._delay = int(d)
+        self._buf = [0.0] * max(self._delay, 1)   # delayed force samples, oldest first
+        self._draw()
+
+    def _draw(self):
+        v = self.values
+        self._nx = v["x_noise_std"] * self._rng.standard_normal() if v["x_noise_std"] else 0.0
+        self._nf = v["f_noise_std"] * self._rng.standard_normal() if v["f_noise_std"] else 0.0
+
+    def _outputs(self):
+        v = self.values
+        q, lim = v["quantum"], v["limit"]
+        v["x_m"] = convert(v["x"] + self._nx, q, lim)
+        v["x_t_q"] = convert(v["x_t"], q, lim)
+        v["f_e"] = v["force"] + self._nf if self._delay == 0 else self._buf[0]
+
+    def _do_step(self, t, h):
+        if self._delay:
+            self._buf.append(self.values["force"] + self._nf)
+            del self._buf[0]
+        self._draw()
+
+    def _get_internal(self):
+        return (self._rng.bit_generator.state, self._buf, self._nx, self._nf, self._delay)
+
+    def _set_internal(self, internal):
+        state, buf, self._nx, self._nf, self._delay = internal
+        self._rng = np.random.default_rng()
+        self._rng.bit_generator.state = state
+        self._buf = list(buf)

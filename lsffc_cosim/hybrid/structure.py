@@ -1,0 +1,124 @@
+"""The numerical substructure as a Slave: a linear MDOF model (JSON), partitioned, stepped by an integrator.
+
+Inputs ``ag`` (ground acceleration, m/s^2) and ``f_e`` (force measured on the physical specimen, N); outputs
+``x_t`` (the target displacement at the specimen's DOF, m) and the floor displacements ``x1 .. xn`` (m).
+The outputs depend on the state only (no direct feedthrough), so a Gauss-Seidel master can close the loop
+through the actuator without an algebraic loop. One step is one matrix-vector product with matrices
+precomputed from the chosen integrator (`integrators.transition_matrices`).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..cosim.slave import Slave
+from ..errors import InputError
+from .integrators import make_integrator, transition_matrices
+from .model import Structure, load_structure  # noqa: F401  (re-exported: the DESIGN module map names them here)
+from .partition import Partition, Specimen, partition  # noqa: F401
+
+DEFAULT_DT = 1.0 / 4096.0
+
+
+class StructureSlave(Slave):
+    """``StructureSlave(name, structure="case1", specimen=Specimen(), integrator="exact", dt=1/4096, **opts)``.
+
+    ``structure``: a built-in name, a JSON path, a `Structure` or a `Partition`; ``specimen=None`` simulates the
+    whole structure numerically (the reference). ``opts``: integrator options (``alpha`` for alpha-OS).
+    CR and alpha-OS use the specimen's nominal stiffness (and CR its damping) as their tangent estimate.
+    """
+
+    def __init__(self, name: str = "structure", structure: Any = "case1", specimen: Specimen | None = Specimen(),
+                 integrator: str = "exact", dt: float = DEFAULT_DT, **opts):
+        part = structure if isinstance(structure, Partition) else partition(structure, specimen)
+        self.partition = part
+        self.integrator = integrator
+        self.dt = float(dt)
+        self.opts = dict(opts)
+        n = part.n_dof
+        self.n_dof = n
+        self.inputs = {"ag": 0.0, "f_e": 0.0}
+        self.outputs = {"x_t": 0.0, **{f"x{i + 1}": 0.0 for i in range(n)}}
+        self.parameters = {}
+        self.feedthrough = {}
+        self._floor_names = [f"x{i + 1}" for i in range(n)]
+        self._cache: dict[float, np.ndarray] = {}
+        self._matrix(self.dt)  # validates the integrator choice now, not at the first step
+        super().__init__(name)
+
+    def _matrix(self, h: float) -> np.ndarray:
+        T = self._cache.get(h)
+        if T is None:
+            p = self.partition
+            integ = make_integrator(self.integrator, p.MN, p.CN, p.KN, h,
+                                    K0_extra=p.KE, **({"C0_extra": p.CE} if self.integrator == "cr" else {}),
+                                    **self.opts)
+            Phi, Gamma = transition_matrices(integ)
+            loads = np.column_stack([p.ground_load, -p.e])          # f = -M iota ag - e f_e
+            T = np.ascontiguousarray(np.hstack([Phi, Gamma @ loads]))
+            self._cache[h] = T
+            self._ns = Phi.shape[0]
+        return T
+
+    def _setup(self, t0):
+        self._T = self._matrix(self.dt)
+        ns = self._T.shape[0]
+        self._sw = np.zeros(ns + 2)       # [state, ag, f_e]: the step is one product into a second buffer
+        self._next = np.zeros(ns)
+
+    def _do_step(self, t, h):
+        T = self._T if h == self.dt else self._matrix(h)
+        sw = self._sw
+        ns = T.shape[0]
+        sw[ns] = self.values["ag"]
+        sw[ns + 1] = self.values["f_e"]
+        np.dot(T, sw, out=self._next)
+        if not np.isfinite(self._next[0]):
+            from ..errors import RunError
+            raise RunError(f"{self.name}: the numerical substructure diverged at t = {t + h:.4f} s")
+        sw[:ns] = self._next
+
+    def _outputs(self):
+        sw = self._sw if hasattr(self, "_sw") else None
+        if sw is None:
+            return
+        v = self.values
+        for i, key in enumerate(self._floor_names):
+            v[key] = float(sw[i])
+        v["x_t"] = float(sw[self.partition.dof])
+
+    def _get_internal(self):
+        return self._sw.copy()
+
+    def _set_internal(self, internal):
+        self._sw = np.array(internal, dtype=float)
+
+    @property
+    def displacements(self) -> np.ndarray:
+        return self._sw[: self.n_dof].copy()
+
+
+def simulate_structure(structure, ag, dt: float, integrator: str = "exact", specimen: Specimen | None = None,
+                       f_e=None, **opts) -> np.ndarray:
+    """Batch response ``(n_dof, N)`` of a (partitioned) structure to sampled ``ag`` (ZOH), e.g. the reference.
+
+    Row k holds the displacements at sample k (k = 0 is the initial rest state), as the slave outputs them.
+    """
+    part = structure if isinstance(structure, Partition) else partition(structure, specimen)
+    ag = np.asarray(ag, dtype=float)
+    fe = np.zeros_like(ag) if f_e is None else np.asarray(f_e, dtype=float)
+    if fe.shape != ag.shape:
+        raise InputError(f"f_e has shape {fe.shape}, ag has {ag.shape}")
+    integ = make_integrator(integrator, part.MN, part.CN, part.KN, dt, K0_extra=part.KE,
+                            **({"C0_extra": part.CE} if integrator == "cr" else {}), **opts)
+    Phi, Gamma = transition_matrices(integ)
+    W = Gamma @ np.column_stack([part.ground_load, -part.e])
+    n = part.n_dof
+    s = np.zeros(Phi.shape[0])
+    out = np.empty((n, ag.size))
+    forcing = W @ np.vstack([ag, fe])
+    for k in range(ag.size):
+        out[:, k] = s[:n]
+        s = Phi @ s + forcing[:, k]
+    return out

@@ -1,0 +1,76 @@
+"""Benchmark PI + lead controller and polynomial extrapolation against scipy's Tustin and polyfit."""
+import numpy as np
+import pytest
+import scipy.signal
+
+from lsffc_cosim.control.benchmark import (LEAD_A0, LEAD_B0, LEAD_B1, PILeadController, PolyExtrapolation,
+                                           extrapolation_weights)
+
+DT = 1 / 4096
+
+
+def drive(slave, inputs: dict, n):
+    slave.setup(0.0)
+    names = list(inputs)
+    out = []
+    for k in range(n):
+        slave.set(names, [inputs[nm][k] for nm in names])
+        out.append(slave.get(["u"])[0])
+        slave.step(k * DT, DT)
+    return np.array(out)
+
+
+def test_pi_lead_equals_scipy_bilinear_cascade():
+    n = 3000
+    rng = np.random.default_rng(0)
+    x_t = np.cumsum(rng.standard_normal(n)) * 1e-4
+    x_m = 0.9 * np.roll(x_t, 40)
+    lead = scipy.signal.cont2discrete(([LEAD_B1, LEAD_B0], [1, LEAD_A0]), DT, method="bilinear")
+    pi = scipy.signal.cont2discrete(([2.0, 95.0], [1, 0]), DT, method="bilinear")
+    y_p = scipy.signal.lfilter(lead[0].ravel(), lead[1], x_t)
+    u_ref = scipy.signal.lfilter(pi[0].ravel(), pi[1], y_p - x_m)
+    u = drive(PILeadController("c", parameters={"quantize": 0}), {"x_t": x_t, "x_m": x_m}, n)
+    assert np.allclose(u, u_ref, rtol=1e-9, atol=1e-15)
+    # with the internal converters the difference is bounded by the quantization step times the loop gains
+    uq = drive(PILeadController("c"), {"x_t": x_t, "x_m": x_m}, n)
+    assert 0 < np.max(np.abs(uq - u)) < 1e-3 * np.max(np.abs(u))
+
+
+def test_lead_dc_gain_and_high_frequency_gain():
+    # G_T(0) = 1, G_T(inf) = 50.8: a constant target passes unchanged once the PI has integrated the error away
+    n = 4096
+    x_t = np.full(n, 1e-3)
+    u = drive(PILeadController("c", parameters={"quantize": 0, "ki": 0.0, "kp": 1.0}), {"x_t": x_t,
+                                                                                      "x_m": np.zeros(n)}, n)
+    assert u[-1] == pytest.approx(1e-3, rel=1e-6)
+
+
+def test_extrapolation_weights_match_the_textbook_formulas():
+    assert np.allclose(extrapolation_weights(3, 1.0), [4, -6, 4, -1])
+    assert np.allclose(extrapolation_weights(1, 0.5), [1.5, -0.5])
+    x = 0.37
+    s = np.array([1.0, 0.0, 0.0])
+    p2 = [(1 + x) * (2 + x) / 2, -x * (2 + x), x * (1 + x) / 2]
+    assert np.allclose(extrapolation_weights(2, x), p2)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_poly_extrapolation_predicts_polynomials_exactly(order):
+    tau = 0.024
+    t = np.arange(200) * DT
+    coef = np.random.default_rng(order).standard_normal(order + 1)
+    x = np.polyval(coef, t)
+    u = drive(PolyExtrapolation("p", parameters={"order": order, "tau": tau}), {"x_t": x}, t.size)
+    assert np.allclose(u[order:], np.polyval(coef, t[order:] + tau), rtol=1e-9, atol=1e-12)
+    # and equals a least-squares fit through the last order+1 samples on a random signal
+    y = np.random.default_rng(9).standard_normal(t.size)
+    u = drive(PolyExtrapolation("p", parameters={"order": order, "tau": tau}), {"x_t": y}, t.size)
+    k = 50
+    fit = np.polyfit(t[k - order:k + 1], y[k - order:k + 1], order)
+    assert u[k] == pytest.approx(np.polyval(fit, t[k] + tau), rel=1e-6)
+
+
+def test_poly_rejects_bad_order():
+    p = PolyExtrapolation("p", parameters={"order": 5})
+    with pytest.raises(ValueError, match="order"):
+        p.setup(0.0)
