@@ -1,0 +1,96 @@
+"""What the exporter needs to know about a model: variables and CasADi functions (no FMI details here)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+import casadi as ca
+
+
+@dataclass
+class Var:
+    """One scalar variable. ``type`` is "Real" or "Boolean" (Booleans only as parameters).
+
+    ``min``/``max`` are inclusive bounds written to the modelDescription and enforced by the FMU at fmi2SetReal /
+    initialization (fmi2Error + a log message naming the variable); ``min_exclusive`` makes ``min`` strict
+    (e.g. a mass must be > 0). ``nominal`` is used for continuous states.
+    """
+
+    name: str
+    start: float = 0.0
+    unit: Optional[str] = None
+    description: str = ""
+    type: str = "Real"
+    min: Optional[float] = None
+    max: Optional[float] = None
+    min_exclusive: bool = False
+    nominal: float = 1.0
+
+    def check(self) -> None:
+        if self.type not in ("Real", "Boolean"):
+            raise ValueError(f"variable {self.name!r}: type must be Real or Boolean")
+        if self.type == "Real" and not math.isfinite(float(self.start)):
+            raise ValueError(f"variable {self.name!r}: start {self.start} is not finite")
+
+
+@dataclass
+class ModelSpec:
+    """A model for `lsffc_cosim.fmi.export.export_fmu`.
+
+    Continuous models give ``ode(x, u, p) -> xdot``; the FMU then offers Model Exchange (if ``model_exchange``)
+    and Co-Simulation with RK4 substeps of at most ``cs_step_max`` seconds (a tunable parameter of that name).
+    Discrete models give ``update(x, u, p, h) -> x_next``: each doStep applies it once with h = step size
+    (Co-Simulation only). ``output(x, u, p) -> y`` for both. ``p`` is the parameters in order (Booleans as 0/1).
+    """
+
+    name: str
+    states: list[Var]
+    inputs: list[Var]
+    outputs: list[Var]
+    parameters: list[Var]
+    output: ca.Function
+    ode: Optional[ca.Function] = None
+    update: Optional[ca.Function] = None
+    description: str = ""
+    model_exchange: bool = True
+    cs_step_max: float = 2.5e-4
+    default_experiment: tuple[float, float, float] = (0.0, 1.0, 1e-3)
+    author: str = "lsffc-cosim"
+    version: str = "0.1.0"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def continuous(self) -> bool:
+        return self.ode is not None
+
+    def check(self) -> None:
+        import re
+
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name):
+            raise ValueError(f"model name {self.name!r} must be a C identifier")
+        if (self.ode is None) == (self.update is None):
+            raise ValueError(f"model {self.name!r}: give exactly one of ode (continuous) or update (discrete)")
+        names = [v.name for v in self.states + self.inputs + self.outputs + self.parameters]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"model {self.name!r}: duplicate variable names {dup}")
+        for v in self.states + self.inputs + self.outputs + self.parameters:
+            v.check()
+        for v in self.states + self.inputs + self.outputs:
+            if v.type != "Real":
+                raise ValueError(f"variable {v.name!r}: only parameters may be Boolean")
+        nx, nu, npar, ny = len(self.states), len(self.inputs), len(self.parameters), len(self.outputs)
+        sizes = [(self.output, [nx, nu, npar], ny, "output")]
+        if self.ode is not None:
+            sizes.append((self.ode, [nx, nu, npar], nx, "ode"))
+        else:
+            sizes.append((self.update, [nx, nu, npar, 1], nx, "update"))
+        for f, ins, nout, what in sizes:
+            if f.n_in() != len(ins) or f.n_out() != 1:
+                raise ValueError(f"model {self.name!r}: {what} must take {len(ins)} inputs and return 1 output")
+            for k, n in enumerate(ins):
+                if f.numel_in(k) != n:
+                    raise ValueError(f"model {self.name!r}: {what} input {k} has {f.numel_in(k)} elements, expected {n}")
+            if f.numel_out(0) != nout:
+                raise ValueError(f"model {self.name!r}: {what} returns {f.numel_out(0)} values, expected {nout}")

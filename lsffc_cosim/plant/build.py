@@ -1,0 +1,67 @@
+"""Actuator FMU: parameter set + variant -> `ModelSpec` -> `lsffc_cosim.fmi.export.export_fmu`.
+
+Co-Simulation integrates with classical RK4 in ceil(h / cs_step_max) equal substeps per doStep (cs_step_max =
+0.1 ms by default, a tunable parameter: 10 substeps at 1 ms, 3 at 1/4096 s). For the three linear plants that is
+within 3e-8 of the peak of the exact zero-order-hold (matrix exponential) solution for steps and 0.1-20 Hz chirps
+(fourth-order method; the fastest pole has |lambda| ~ 550 1/s, so |lambda| h_sub ~ 0.055; the error falls as
+cs_step_max^4). Both variants use the same RK4 map, generated from the same CasADi
+right-hand side; Model Exchange exposes that right-hand side directly.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..fmi.export import export_fmu
+from ..fmi.spec import ModelSpec, Var
+from .model import OUTPUTS, PHYSICAL, VARIANTS, actuator_model
+from .params import SCHEMA, load_params, unit_of
+
+STATE_INFO = {
+    "spool": ("1", 0.1, "servo-valve spool opening, normalised (1 = fully open)"),
+    "spool_rate": ("1/s", 10.0, "spool opening rate"),
+    "x": ("m", 1e-2, "piston displacement"),
+    "xdot": ("m/s", 1e-1, "piston velocity"),
+    "p_load": ("Pa", 1e6, "load pressure"),
+}
+OUTPUT_INFO = {
+    "x": ("m", "piston displacement"),
+    "xdot": ("m/s", "piston velocity"),
+    "force": ("N", "hydraulic actuator force A * p_load"),
+    "p_load": ("Pa", "load pressure (difference of the chamber pressures)"),
+    "spool": ("1", "servo-valve spool opening, normalised (1 = fully open)"),
+}
+
+
+def actuator_spec(params="benchmark2020", variant: str = "linear") -> ModelSpec:
+    """The FMU description of the actuator with parameter set ``params`` (name, path or dict)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    p = load_params(params)
+    cmd = p.command_unit
+    mdl = actuator_model(p, variant)
+    pars = []
+    for k in PHYSICAL:
+        _, lo, strict, desc = SCHEMA[k]
+        pars.append(Var(k, p[k], unit_of(k, cmd), desc, min=lo, min_exclusive=strict))
+    pars.append(Var("inner_loop", bool(p["inner_loop"]), None,
+                    "true: valve command = kp (ref_gain x_ref - x) (inner P loop); false: valve command = u_valve",
+                    type="Boolean"))
+    cmd_desc = "metres of command, as in the vRTHS benchmark" if cmd == "m" else "volts"
+    inputs = [Var("x_ref", 0.0, "m", "displacement command to the inner loop (used when inner_loop = true)"),
+              Var("u_valve", 0.0, cmd, f"valve command in {cmd_desc} (used when inner_loop = false)")]
+    outputs = [Var(n, 0.0, OUTPUT_INFO[n][0], OUTPUT_INFO[n][1]) for n in OUTPUTS]
+    states = [Var(f"state_{n}", 0.0, STATE_INFO[n][0], f"state: {STATE_INFO[n][2]}", nominal=STATE_INFO[n][1])
+              for n in mdl.states]
+    name = f"actuator_{p.name}_{variant}" if p.name.isidentifier() else f"actuator_{variant}"
+    desc = (f"Servo-hydraulic actuator, parameter set {p.name!r}, {variant} variant, "
+            f"{int(p['valve_order'])}-order servo valve. u_valve in {cmd_desc}; x_ref in m. "
+            f"CS: RK4 with ceil(h/cs_step_max) substeps. {p.description}")
+    return ModelSpec(name=name, states=states, inputs=inputs, outputs=outputs, parameters=pars,
+                     output=mdl.out, ode=mdl.ode, description=desc, default_experiment=(0.0, 2.0, 1e-3), cs_step_max=1e-4)
+
+
+def build_actuator_fmu(params="benchmark2020", fmi: int = 2, variant: str = "linear",
+                       out: str | os.PathLike | None = None) -> Path:
+    """Build (cached by content) the actuator FMU; FMI 2.0 (CS + ME) or FMI 3.0 (CS + ME). Returns its path."""
+    return export_fmu(actuator_spec(params, variant), fmi=int(fmi), out=out)
