@@ -142,6 +142,7 @@ def test_tuning_reduces_itae_and_is_deterministic():
     # the tuned loop is stable and beats a plain proportional controller at the plant's inverse DC gain
     cost = sum(itae(t, r - loop.simulate(res.parameters, r)) / itae(t, r) for r in train)
     assert math.isclose(cost, res.cost, rel_tol=1e-9)
+    assert loop.max_sensitivity(res.parameters) <= 2.0
     p_only = {"kp": 1000.0, "tf": 0.01}
     cost_p = sum(itae(t, r - loop.simulate(p_only, r)) / itae(t, r) for r in train)
     assert res.cost < 0.2 * cost_p
@@ -154,3 +155,16 @@ def test_tuning_reduces_itae_and_is_deterministic():
 def test_unstable_gain_is_rejected():
     loop = LinearLoop.from_continuous(*_plant(), 1e-3)
     assert loop.simulate({"kp": 1e7, "tf": 0.01}, np.ones(100)) is None
+
+
+def test_max_sensitivity_matches_scipy_frequency_response():
+    h = 1e-3
+    A, B, C, D = _plant()
+    loop = LinearLoop.from_continuous(A, B, C, D, h)
+    Ap, Bp, Cp, Dp, _ = signal.cont2discrete((A, B, C, D), h, method="zoh")
+    Ad, Bd, Cd, Dd, _ = signal.cont2discrete(_continuous_pidf(P), h, method="zoh")
+    w = np.logspace(-3, np.log10(np.pi / h), 400)
+    _, Pz = signal.dfreqresp((Ap, Bp, Cp, Dp, h), w * h)
+    _, Kz = signal.dfreqresp((Ad, Bd[:, 1:2], Cd, Dd[:, 1:2], h), w * h)  # x -> u
+    ms = np.max(np.abs(1 / (1 - Kz * Pz)))
+    assert math.isclose(loop.max_sensitivity(P), ms, rel_tol=1e-9)

@@ -28,8 +28,9 @@ Public parameters (names, units, defaults) are `PIDF.parameters`; inputs ``x_ref
 
 `tune_pidf` is the reproducible tuning method: minimise the time-weighted ITAE of the closed loop formed by the
 discrete PIDF and the exact ZOH discretisation of a linear plant model (a practitioner's identified model; here the
-plant's own linearisation) on *training* reference signals (never a test set), by a deterministic coarse grid over
-the proportional and integral gains followed by Nelder-Mead in log-gains, rejecting unstable closed loops.
+plant's own linearisation) on *training* reference signals (never a test set), subject to a maximum sensitivity
+Ms <= 2 (robustness against the model error), by a deterministic coarse grid over the proportional and integral
+gains followed by Nelder-Mead in log-gains, rejecting unstable or non-robust closed loops.
 """
 from __future__ import annotations
 
@@ -180,35 +181,59 @@ class LinearLoop:
             A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]
         return A, B, C
 
+    def max_sensitivity(self, params: dict, n_freq: int = 400) -> float:
+        """Ms = max over frequency of |1 / (1 + L)|, L(z) = C_fb(z) P(z) the loop gain through the feedback
+        path of the PIDF (x -> u, sign reversed), on a log grid from 1e-3 rad/s to the Nyquist frequency."""
+        Ac, Bc, Cc, Dc = pidf_discrete(params, self.h)
+        w = np.logspace(-3, math.log10(math.pi / self.h), n_freq)
+        z = np.exp(1j * w * self.h)
+        n, m = self.Ap.shape[0], Ac.shape[0]
+        Mp = z[:, None, None] * np.eye(n) - self.Ap
+        Mc = z[:, None, None] * np.eye(m) - Ac
+        P = (self.Cp @ np.linalg.solve(Mp, np.broadcast_to(self.Bp, (w.size, n, 1))))[:, 0, 0]
+        K = -(Dc[0, 1] + (Cc @ np.linalg.solve(Mc, np.broadcast_to(Bc[:, 1:2], (w.size, m, 1))))[:, 0, 0])
+        return float(np.max(np.abs(1.0 / (1.0 + K * P))))
+
     def simulate(self, params: dict, r: np.ndarray) -> np.ndarray | None:
         """Measured x[k] for reference r[k] from rest; None if the closed loop is not stable."""
         A, B, C = self.closed_loop(params)
-        lam, V = np.linalg.eig(A)
+        lam = np.linalg.eigvals(A)
         if not np.all(np.isfinite(lam)) or np.max(np.abs(lam)) >= 1.0 - 1e-9:
             return None
-        return _modal_response(A, B, C, lam, V, np.asarray(r, float))
+        return _block_response(A, B, C, np.asarray(r, float))
 
 
-def _modal_response(A, B, C, lam, V, r):
-    """x[k] = C s[k], s[k+1] = A s[k] + B r[k], s[0] = 0, by diagonalising A (each mode is a first-order
-    recursion run by scipy's lfilter); falls back to the plain recursion when V is ill conditioned."""
-    from scipy.signal import lfilter
-
-    if np.linalg.cond(V) < 1e8:
-        Vi = np.linalg.inv(V)
-        b = (Vi @ B)[:, 0]
-        c = (C @ V)[0]
-        y = np.zeros(r.size, dtype=complex)
-        for i, li in enumerate(lam):
-            # w[k+1] = li w[k] + b_i r[k]  ->  w = z^-1 b_i / (1 - li z^-1) r
-            y += c[i] * lfilter([0.0, b[i]], [1.0, -li], r.astype(complex))
-        return y.real
-    s = np.zeros(A.shape[0])
-    y = np.empty(r.size)
-    for k, rk in enumerate(r):
-        y[k] = C[0] @ s
-        s = A @ s + B[:, 0] * rk
-    return y
+def _block_response(A, B, C, r, block: int = 128):
+    """x[k] = C s[k], s[k+1] = A s[k] + B r[k], s[0] = 0, computed block-wise (lifted system): within a block of
+    L samples y = O s_j + T r_j with O = [C A^i] and T the Toeplitz matrix of the impulse response, and
+    s_{j+1} = A^L s_j + G r_j; only the block-start states are a sequential loop (N/L steps). Exact up to rounding,
+    robust to repeated poles, and fast for long records."""
+    n = A.shape[0]
+    L = int(block)
+    r = np.asarray(r, float)
+    N = r.size
+    nb = -(-N // L)
+    R = np.zeros(nb * L)
+    R[:N] = r
+    R = R.reshape(nb, L)
+    powers = np.empty((L + 1, n, n))
+    powers[0] = np.eye(n)
+    for i in range(1, L + 1):
+        powers[i] = A @ powers[i - 1]
+    O = np.einsum("j,ijk->ik", C[0], powers[:L])              # (L, n): C A^i
+    h = np.concatenate([[0.0], O[: L - 1] @ B[:, 0]])          # h_i = C A^(i-1) B, h_0 = 0
+    idx = np.arange(L)[:, None] - np.arange(L)[None, :]
+    T = np.where(idx >= 0, h[np.clip(idx, 0, L - 1)], 0.0)     # (L, L) lower-triangular Toeplitz
+    G = np.einsum("ijk,k->ji", powers[L - 1::-1][:L], B[:, 0])  # (n, L): A^(L-1-j) B
+    AL = powers[L]
+    drive = R @ G.T                                            # (nb, n)
+    S = np.empty((nb, n))
+    s = np.zeros(n)
+    for j in range(nb):
+        S[j] = s
+        s = AL @ s + drive[j]
+    Y = S @ O.T + R @ T.T
+    return Y.reshape(-1)[:N]
 
 
 def itae(t: np.ndarray, e: np.ndarray) -> float:
@@ -234,7 +259,7 @@ class PIDFTuning:
 
 
 def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float | None = None,
-              gains: Sequence[str] = GAIN_NAMES, names: Sequence[str] | None = None,
+              gains: Sequence[str] = GAIN_NAMES, max_sensitivity: float | None = 2.0,
               max_evaluations: int = 600) -> PIDFTuning:
     """Tune the PIDF gains by minimising the ITAE on training references.
 
@@ -247,10 +272,13 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
     dt : controller sample time (s), the master's step.
     tf : derivative filter time constant (s); a design choice against noise, not tuned (default 10*dt).
     gains : which of kp, ki, kd, kf, kr are tuned (the others stay 0).
+    max_sensitivity : robustness constraint Ms = max|1/(1 + L)| <= this (2.0: gain margin >= 6 dB, phase
+        margin >= 29 deg, the usual practitioner's bound, e.g. Astrom & Hagglund's MIGO design); None: no bound.
+        Without it ITAE alone drives the loop to the edge of stability on a model that is never exact.
 
     Method (deterministic, so the same inputs give the same gains): cost = sum over references of
     ITAE(r - x) / ITAE(r) (so references of different size weigh alike), x from the exact discrete closed loop
-    (`LinearLoop`); unstable loops cost +inf. Scale g0 = 1/|DC gain| of the plant (or 1/|gain| at the
+    (`LinearLoop`); unstable loops and loops violating the Ms bound cost +inf. Scale g0 = 1/|DC gain| of the plant (or 1/|gain| at the
     references' dominant frequency if the plant integrates). Stage 1: grid kp in g0*{0.1, 0.3, 1, 3, 10} x
     ki/kp in {0.3, 1, 3, 10, 30} 1/s with the other gains 0. Stage 2: Nelder-Mead (scipy) in log10 of every
     tuned gain from the best grid point (gains not yet set start at 1e-3 of their scale).
@@ -275,6 +303,8 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
     def cost_of(params: dict) -> float:
         nonlocal n_eval
         n_eval += 1
+        if max_sensitivity is not None and not loop.max_sensitivity(params) <= max_sensitivity:
+            return math.inf
         total = 0.0
         for t, r, nrm in zip(times, refs, norms):
             x = loop.simulate(params, r)
@@ -318,8 +348,8 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
     final = min(res.fun, best_cost)
     params = {k: float(v) for k, v in params.items()}
     return PIDFTuning(parameters=params, cost=float(final), n_evaluations=n_eval,
-                      method="ITAE on training references, linear ZOH closed loop; grid kp x ki then Nelder-Mead "
-                             "in log10 gains")
+                      method="ITAE on training references, linear ZOH closed loop, Ms <= "
+                             f"{max_sensitivity}; grid kp x ki then Nelder-Mead in log10 gains")
 
 
 def _gain_scale(A, B, C, refs, dt) -> float:
