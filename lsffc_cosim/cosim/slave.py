@@ -16,6 +16,12 @@ Semantics (FMI-like, fixed-step):
 * ``get_state()`` / ``set_state(s)``: an opaque snapshot; restoring it and repeating the same calls
   reproduces the same outputs bit for bit.
 * ``close()``: free resources; safe to call twice.
+* ``types`` (optional): ``{name: "Real"|"Integer"|"Boolean"|"String"}``; a name missing from it is Real. The
+  master connects Real variables only and refuses a connection whose two ends differ in type.
+* ``bind(inputs, outputs) -> (set_inputs, get_outputs)`` (optional fast accessors the master uses in its loop):
+  names are checked once, then ``set_inputs(values)`` equals ``set(inputs, values)`` and ``get_outputs()`` equals
+  ``get(outputs)``. The base class provides it; a subclass that overrides ``set``/``get`` gets a version that
+  calls them (so overriding is always safe), and may provide a faster one.
 
 Errors: a user mistake raises `lsffc_cosim.errors.InputError`; a failure while stepping raises
 `lsffc_cosim.errors.RunError` (the master adds component name and time).
@@ -40,6 +46,7 @@ class Slave:
     outputs: dict[str, float] = {}
     parameters: dict[str, Any] = {}
     feedthrough: dict[str, set[str]] = {}
+    types: dict[str, str] = {}
 
     def __init__(self, name: str = "slave", parameters: dict[str, Any] | None = None):
         self.name = name
@@ -80,12 +87,49 @@ class Slave:
 
     def set_state(self, state: Any) -> None:
         values, t, internal = state
-        self.values = copy.deepcopy(values)
+        # in place: accessors made by `bind` keep referring to the same dict
+        self.values.clear()
+        self.values.update(copy.deepcopy(values))
         self.time = t
         self._set_internal(copy.deepcopy(internal))
 
     def close(self) -> None:
         pass
+
+    def bind(self, inputs: Sequence[str], outputs: Sequence[str]):
+        """Fast accessors ``(set_inputs(values), get_outputs() -> list)`` for fixed name lists (see module doc)."""
+        inputs, outputs = tuple(inputs), tuple(outputs)
+        for n in inputs:
+            if n not in self.values or n in self.outputs:
+                raise InputError(f"{self.name}: no settable variable {n!r}")
+        for n in outputs:
+            if n not in self.values:
+                raise InputError(f"{self.name}: no variable {n!r}")
+        cls = type(self)
+        if cls.set is not Slave.set or cls.get is not Slave.get:
+            def set_inputs(values, _set=self.set, _names=inputs):
+                _set(_names, values)
+
+            def get_outputs(_get=self.get, _names=outputs):
+                return _get(_names)
+            return set_inputs, get_outputs
+
+        values, refresh, pairs = self.values, self._outputs, inputs
+
+        def set_inputs(vals):
+            for n, v in zip(pairs, vals):
+                values[n] = v
+            refresh()
+
+        if len(outputs) == 1:
+            (only,) = outputs
+
+            def get_outputs():
+                return [values[only]]
+        else:
+            def get_outputs():
+                return [values[n] for n in outputs]
+        return set_inputs, get_outputs
 
     # -- for subclasses -------------------------------------------------------------------------------
     def _setup(self, t0: float) -> None:

@@ -1,0 +1,368 @@
+"""The FMU adapter: an FMI 2.0 or 3.0 Co-Simulation FMU (loaded with fmpy) behind the `Slave` contract.
+
+``FMUSlave(path, name, parameters=None)`` reads the model description only (cheap, no instantiation), so a
+scenario can validate names, causalities and types before anything runs. ``setup(t0)`` extracts the FMU to a
+temporary folder, instantiates it, applies the parameters in initialization mode; ``close()`` terminates, frees
+the instance and removes the folder (safe to call twice, also after a failure).
+
+For the master's loop, `bind` / `bind_buffers` / `bind_step` return closures over the raw ctypes ``fmi2*`` /
+``fmi3*`` functions with precomputed value-reference and value arrays (no per-step allocation, no fmpy wrapper).
+Statuses: Warning is accepted; Discard, Error, Fatal raise `RunError` (`bind_step` returns the status instead, so
+the master can name component, time and status). After Fatal no FMI function is called again (FMI 2.0.3 §2.1.3),
+only the library is unloaded and the folder removed.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..errors import InputError, RunError
+from .slave import Slave
+
+STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+_TYPE_ALIASES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64": "Integer"}
+
+
+def status_name(fmi: int, status: int) -> str:
+    return f"fmi{fmi}{STATUS_NAMES.get(status, f'status {status}')}"
+
+
+class FMUSlave(Slave):
+    """An FMI 2.0/3.0 CS FMU as a slave. ``parameters``: ``{name: value}`` applied at ``setup`` (start values of
+    parameters or inputs); unknown names, wrong causality and wrong types raise `InputError` here."""
+
+    def __init__(self, path: str | Path, name: str, parameters: dict[str, Any] | None = None):
+        from fmpy import read_model_description
+
+        self.path = Path(path)
+        self.name = name
+        if not self.path.is_file():
+            raise FileNotFoundError(f"component {name!r}: FMU {self.path} not found")
+        try:
+            md = read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # fmpy raises plain Exceptions for malformed archives / XML
+            raise InputError(f"component {name!r}: cannot read {self.path}: {exc}") from None
+        self.model_description = md
+        self.fmi = int(md.fmiVersion.split(".")[0])
+        if self.fmi not in (2, 3):
+            raise InputError(f"component {name!r}: {self.path} is FMI {md.fmiVersion}; only FMI 2.0/3.0 are supported")
+        if md.coSimulation is None:
+            raise InputError(f"component {name!r}: {self.path} has no Co-Simulation interface")
+        self.model_identifier = md.coSimulation.modelIdentifier
+        self.can_get_set_state = bool(md.coSimulation.canGetAndSetFMUstate)
+        self.variables: dict[str, Any] = {v.name: v for v in md.modelVariables}
+        self.types = {v.name: _TYPE_ALIASES.get(v.type, v.type) for v in md.modelVariables}
+        self.inputs, self.outputs, self.parameters = {}, {}, {}
+        for v in md.modelVariables:
+            start = _start(v, self.types[v.name])
+            if v.causality == "input":
+                self.inputs[v.name] = start
+            elif v.causality == "output":
+                self.outputs[v.name] = start
+            elif v.causality in ("parameter", "structuralParameter") and v.variability != "constant":
+                self.parameters[v.name] = start
+        self.feedthrough = {}
+        for u in md.outputs:
+            deps = u.dependencies
+            if deps is None:  # not declared: conservatively every input
+                self.feedthrough[u.variable.name] = set(self.inputs)
+            else:
+                self.feedthrough[u.variable.name] = {d.name for d in deps if d.name in self.inputs}
+        self.start_values: dict[str, Any] = {}
+        if parameters:
+            self.set_start(parameters)
+        self._fmu = None
+        self._unzipdir: str | None = None
+        self._fatal = False
+        self._states: list = []
+
+    # -- configuration (before setup) ---------------------------------------------------------------------
+    def set_start(self, parameters: dict[str, Any]) -> None:
+        for n, v in parameters.items():
+            if n not in self.variables:
+                raise InputError(f"component {self.name!r}: {self.path.name} has no variable {n!r}")
+            var = self.variables[n]
+            if var.causality not in ("parameter", "structuralParameter", "input"):
+                raise InputError(f"component {self.name!r}: {n!r} is an {var.causality}, not a parameter or input")
+            if var.variability == "constant":
+                raise InputError(f"component {self.name!r}: {n!r} is a constant")
+            self.start_values[n] = _check_type(self.name, n, self.types[n], v)
+
+    # -- contract -----------------------------------------------------------------------------------------
+    def setup(self, t0: float = 0.0, stop: float | None = None) -> None:
+        from fmpy import extract
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        self.close()
+        self._fatal = False
+        self._unzipdir = tempfile.mkdtemp(prefix=f"lsffc-{self.name}-")
+        try:
+            extract(str(self.path), self._unzipdir)
+            cls = FMU2Slave if self.fmi == 2 else FMU3Slave
+            guid = self.model_description.guid if self.fmi == 2 else self.model_description.instantiationToken
+            fmu = cls(guid=guid, unzipDirectory=self._unzipdir, modelIdentifier=self.model_identifier,
+                      instanceName=self.name)
+            self._lib = fmu
+            fmu.instantiate()
+            self._fmu = fmu
+            f = fmu._functions
+            self._f = f
+            self._c = fmu.component
+            if self.fmi == 2:
+                fmu.setupExperiment(startTime=t0, stopTime=stop)
+                self._set_typed(self.start_values)
+                fmu.enterInitializationMode()
+                fmu.exitInitializationMode()
+            else:
+                self._set_typed(self.start_values)
+                fmu.enterInitializationMode(startTime=t0, stopTime=stop)
+                fmu.exitInitializationMode()
+        except RunError:
+            self.close()
+            raise
+        except Exception as exc:
+            self.close()
+            raise RunError(f"component {self.name!r}: initialization of {self.path.name} failed: {exc}") from None
+        self.time = float(t0)
+        self._make_io()
+
+    def set(self, names: Sequence[str], values: Sequence[Any]) -> None:
+        for n in names:
+            var = self.variables.get(n)
+            if var is None or var.causality not in ("input", "parameter", "structuralParameter"):
+                raise InputError(f"component {self.name!r}: no settable variable {n!r}")
+        self._set_typed(dict(zip(names, values)))
+
+    def get(self, names) -> list[Any]:
+        names = list(names)
+        for n in names:
+            if n not in self.variables:
+                raise InputError(f"component {self.name!r}: no variable {n!r}")
+        out = []
+        for n in names:
+            t = self.types[n]
+            vr = [self.variables[n].valueReference]
+            if t == "Real":
+                out.append(self._fmu.getReal(vr)[0] if self.fmi == 2 else self._fmu.getFloat64(vr)[0])
+            elif t == "Integer":
+                out.append(self._fmu.getInteger(vr)[0] if self.fmi == 2 else self._fmu.getInt32(vr)[0])
+            elif t == "Boolean":
+                out.append(bool(self._fmu.getBoolean(vr)[0]))
+            else:
+                out.append(self._fmu.getString(vr)[0])
+        return out
+
+    def step(self, t: float, h: float) -> None:
+        st = self._step_raw(t, h)
+        if st > 1:
+            raise RunError(f"component {self.name!r} at t={t:.9g} s: fmi{self.fmi}DoStep returned "
+                           f"{status_name(self.fmi, st)}")
+        self.time = t + h
+
+    def get_state(self):
+        if not self.can_get_set_state:
+            raise RunError(f"component {self.name!r}: {self.path.name} cannot get/set its FMU state")
+        state = self._fmu.getFMUState()
+        self._states.append(state)
+        return state
+
+    def set_state(self, state) -> None:
+        if not self.can_get_set_state:
+            raise RunError(f"component {self.name!r}: {self.path.name} cannot get/set its FMU state")
+        self._fmu.setFMUState(state)
+
+    def update_state(self, state) -> None:
+        """Overwrite an existing state handle with the current state (no new allocation)."""
+        s = ctypes.c_void_p(state.value if hasattr(state, "value") else state)
+        name = "fmi2GetFMUstate" if self.fmi == 2 else "fmi3GetFMUState"
+        st = self._f[name](self._c, ctypes.byref(s))
+        if st > 1:
+            raise RunError(f"component {self.name!r}: {name} returned {status_name(self.fmi, st)}")
+
+    def close(self) -> None:
+        fmu = getattr(self, "_lib", None)
+        self._lib = None
+        if fmu is not None:
+            if not self._fatal and self._fmu is not None:
+                try:
+                    for s in self._states:
+                        try:
+                            self._fmu.freeFMUState(s)
+                        except Exception:
+                            pass
+                    try:
+                        self._fmu.terminate()
+                    except Exception:
+                        pass  # Terminate is not allowed in every state (e.g. after fmi2Error); free anyway
+                    name = "fmi2FreeInstance" if self.fmi == 2 else "fmi3FreeInstance"
+                    fmu._functions[name](self._fmu.component)
+                except Exception:
+                    pass
+            try:
+                fmu.freeLibrary()
+            except Exception:
+                pass
+        self._fmu = None
+        self._states = []
+        if getattr(self, "_unzipdir", None):
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+
+    def mark_fatal(self) -> None:
+        """The FMU returned Fatal: no further FMI call may be made on it (close only unloads and cleans up)."""
+        self._fatal = True
+
+    @property
+    def temp_dir(self) -> str | None:
+        return self._unzipdir
+
+    # -- fast accessors for the master --------------------------------------------------------------------
+    def bind(self, inputs, outputs):
+        inbuf, push, outbuf, pull = self.bind_buffers(inputs, outputs)
+
+        def set_inputs(values):
+            inbuf[:] = values
+            push()
+
+        def get_outputs():
+            pull()
+            return list(outbuf)
+
+        return set_inputs, get_outputs
+
+    def bind_buffers(self, inputs: Sequence[str], outputs: Sequence[str]):
+        """``(inbuf, push, outbuf, pull)``: write values into ``inbuf`` then ``push()``; ``pull()`` refreshes
+        ``outbuf``. Real variables only (the master connects Real variables only)."""
+        for n in list(inputs) + list(outputs):
+            if n not in self.variables:
+                raise InputError(f"component {self.name!r}: no variable {n!r}")
+            if self.types[n] != "Real":
+                raise InputError(f"component {self.name!r}: {n!r} is {self.types[n]}; only Real variables "
+                                 "can be connected, driven or recorded")
+        for n in inputs:
+            if self.variables[n].causality not in ("input", "parameter"):
+                raise InputError(f"component {self.name!r}: {n!r} is an {self.variables[n].causality}, not an input")
+        ni, no = len(inputs), len(outputs)
+        vr_in = (ctypes.c_uint32 * ni)(*[self.variables[n].valueReference for n in inputs])
+        vr_out = (ctypes.c_uint32 * no)(*[self.variables[n].valueReference for n in outputs])
+        inbuf, outbuf = (ctypes.c_double * ni)(), (ctypes.c_double * no)()
+        comp, name, fmi = self._c, self.name, self.fmi
+        if fmi == 2:
+            fset, fget = self._f["fmi2SetReal"], self._f["fmi2GetReal"]
+
+            def push():
+                st = fset(comp, vr_in, ni, inbuf)
+                if st > 1:
+                    raise RunError(f"component {name!r} at t={self.time:.9g} s: fmi2SetReal returned "
+                                   f"{status_name(2, st)}")
+
+            def pull():
+                st = fget(comp, vr_out, no, outbuf)
+                if st > 1:
+                    raise RunError(f"component {name!r} at t={self.time:.9g} s: fmi2GetReal returned "
+                                   f"{status_name(2, st)}")
+        else:
+            fset, fget = self._f["fmi3SetFloat64"], self._f["fmi3GetFloat64"]
+
+            def push():
+                st = fset(comp, vr_in, ni, inbuf, ni)
+                if st > 1:
+                    raise RunError(f"component {name!r} at t={self.time:.9g} s: fmi3SetFloat64 returned "
+                                   f"{status_name(3, st)}")
+
+            def pull():
+                st = fget(comp, vr_out, no, outbuf, no)
+                if st > 1:
+                    raise RunError(f"component {name!r} at t={self.time:.9g} s: fmi3GetFloat64 returned "
+                                   f"{status_name(3, st)}")
+        if ni == 0:
+            push = _noop  # noqa: F811
+        if no == 0:
+            pull = _noop  # noqa: F811
+        return inbuf, push, outbuf, pull
+
+    def bind_step(self):
+        """``step(t, h) -> status`` (0/1 fine, >1 failed); the master reports failures."""
+        comp = self._c
+        if self.fmi == 2:
+            f = self._f["fmi2DoStep"]
+
+            def step(t, h):
+                return f(comp, t, h, 1)
+        else:
+            f = self._f["fmi3DoStep"]
+            ev, term, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()
+            args = (ctypes.byref(ev), ctypes.byref(term), ctypes.byref(early), ctypes.byref(last))
+
+            def step(t, h):
+                st = f(comp, t, h, True, *args)
+                if st <= 1 and term.value:
+                    return 3  # the FMU asked to terminate: the run cannot go on
+                return st
+        return step
+
+    def _step_raw(self, t, h):
+        return self.bind_step()(t, h)
+
+    # -- internals ----------------------------------------------------------------------------------------
+    def _make_io(self):
+        pass
+
+    def _set_typed(self, values: dict[str, Any]) -> None:
+        for n, v in values.items():
+            t, vr = self.types[n], [self.variables[n].valueReference]
+            fmu = self._fmu
+            try:
+                if t == "Real":
+                    (fmu.setReal if self.fmi == 2 else fmu.setFloat64)(vr, [float(v)])
+                elif t == "Integer":
+                    (fmu.setInteger if self.fmi == 2 else fmu.setInt32)(vr, [int(v)])
+                elif t == "Boolean":
+                    fmu.setBoolean(vr, [bool(v)])
+                else:
+                    fmu.setString(vr, [str(v)])
+            except Exception as exc:
+                raise RunError(f"component {self.name!r}: setting {n!r} = {v!r} failed: {exc}") from None
+
+
+def _noop():
+    pass
+
+
+def _start(var, typ: str):
+    s = var.start
+    if s is None:
+        return 0.0 if typ == "Real" else (0 if typ == "Integer" else (False if typ == "Boolean" else ""))
+    try:
+        if typ == "Real":
+            return float(s)
+        if typ == "Integer":
+            return int(s)
+        if typ == "Boolean":
+            return s in (True, "true", "1", 1)
+    except (TypeError, ValueError):
+        pass
+    return s
+
+
+def _check_type(comp: str, name: str, typ: str, v: Any):
+    if typ == "Real":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+            raise InputError(f"component {comp!r}: {name!r} is Real; got {v!r}")
+        return float(v)
+    if typ == "Integer":
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise InputError(f"component {comp!r}: {name!r} is Integer; got {v!r}")
+        return v
+    if typ == "Boolean":
+        if not (isinstance(v, bool) or v in (0, 1)):
+            raise InputError(f"component {comp!r}: {name!r} is Boolean; got {v!r}")
+        return bool(v)
+    if not isinstance(v, str):
+        raise InputError(f"component {comp!r}: {name!r} is String; got {v!r}")
+    return v

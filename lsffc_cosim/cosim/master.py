@@ -1,0 +1,852 @@
+"""The co-simulation master: steps slaves (FMUs and native) at a fixed communication step.
+
+Example::
+
+    from lsffc_cosim.cosim.master import Master
+    from lsffc_cosim.cosim.fmu_slave import FMUSlave
+    from lsffc_cosim.control.pidf import PIDF
+
+    plant = FMUSlave("actuator.fmu", "plant", parameters={"inner_loop": False})
+    ctrl = PIDF("ctrl", parameters={"kp": 50.0, "ki": 10.0})
+    m = Master({"plant": plant, "ctrl": ctrl},
+               [("plant.x", "ctrl.x"), ("ctrl.u", "plant.u_valve")], step=1e-3)
+    res = m.run(2.0, inputs={"ctrl.x_ref": lambda t: 0.01 * (t > 0.1)},
+                record=["plant.x", "ctrl.u"], writer="out/results.csv")
+    res.time, res["plant.x"]          # numpy arrays, one row per communication point t_0 .. t_n
+
+Semantics of one macro step k, from t_k to t_{k+1} = t0 + (k+1)*step (inputs are held over the step, ZOH):
+
+* ``"gauss-seidel"`` (default): at t_k the inputs are resolved in the order of the direct-feedthrough graph
+  (variable level: connection edges output -> input, plus input -> output where the slave declares the output
+  depends on the input): each input is set from a value already valid at t_k, and an output with feedthrough is
+  read after the inputs it depends on were set. Then every component steps. This is the exact sampled-data
+  (zero-order-hold) semantics: for a plant with state outputs and a controller ``u_k = f(y_k)`` it is
+  ``x_{k+1} = Ad x_k + Bd f(C x_k)``. A cycle in that graph is an algebraic loop: refused (`InputError`, with the
+  loop's path) unless ``loops="iterate"``, which sweeps the loop's components with fixed-point iteration at t_k,
+  restoring their state (FMU state rollback) before every sweep, to ``loop_tolerance``.
+* ``"jacobi"``: every component steps with the values read after the previous step (a direct-feedthrough output
+  then lags its inputs by one step), as libcosim's fixed-step algorithm does.
+* ``rates={"comp": m}``: multirate; the component steps every m macro steps with step m*step; its inputs are taken
+  at its own communication points and its outputs are published at the end of its step (held in between).
+* ``extrapolation={"comp.input": order}`` (or an int for every connected input): the input is the polynomial of
+  that order through the latest values of its source (each stamped with the time it is valid for), evaluated at
+  the receiver's communication time; compensates multirate holds and Jacobi lags (order 0 = plain hold).
+* ``realtime=factor``: pace the run against the wall clock (1.0 = real time); overruns (a step finishing after
+  its deadline) are counted in ``Results.stats``.
+* Guards: a NaN/Inf in any exchanged or recorded value, or a value outside ``bounds={"comp.var": (lo, hi)}``,
+  stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a native
+  slave) raises `RunError` naming component, time and status. In every case the rows up to the failure are in the
+  writer's file, and every slave is closed (FMU instances and temporary folders freed).
+
+The loop is generated per configuration as straight-line Python (``Master.loop_source_`` after ``run``): each
+exchanged value is one assignment between preallocated buffers (ctypes arrays for FMUs), each FMU call a raw
+``fmi2*`` call. Recorded rows go to a list of tuples that is flushed every ``chunk`` steps into the results
+array and the writer.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import InputError, RunError
+from .results import CSVWriter, Results
+from .slave import Slave
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+def split_name(ref: str, where: str = "") -> tuple[str, str]:
+    """``"comp.var"`` -> ``("comp", "var")`` (split at the first dot; variable names may contain dots)."""
+    if not isinstance(ref, str) or "." not in ref or ref.startswith(".") or ref.endswith("."):
+        raise InputError(f"{where}{ref!r} is not of the form 'component.variable'")
+    comp, var = ref.split(".", 1)
+    return comp, var
+
+
+class Master:
+    """Fixed-step co-simulation master (see the module docstring for the semantics and an example)."""
+
+    def __init__(self, slaves: Mapping[str, Slave], connections: Sequence[tuple[str, str]], step: float,
+                 algorithm: str = "gauss-seidel", *, t0: float = 0.0, rates: Mapping[str, int] | None = None,
+                 loops: str = "error", loop_tolerance: float = 1e-12, loop_max_iterations: int = 100,
+                 extrapolation: int | Mapping[str, int] | None = None, realtime: float | None = None,
+                 bounds: Mapping[str, tuple[float, float]] | None = None, chunk: int = 2048):
+        self.slaves = dict(slaves)
+        self.connections = [tuple(c) for c in connections]
+        self.step = step
+        self.algorithm = algorithm
+        self.t0 = float(t0)
+        self.rates = dict(rates or {})
+        self.loops = loops
+        self.loop_tolerance = loop_tolerance
+        self.loop_max_iterations = loop_max_iterations
+        self.extrapolation = extrapolation
+        self.realtime = realtime
+        self.bounds = dict(bounds or {})
+        self.chunk = chunk
+        self._validate()
+
+    # -- validation (no slave is set up here) ---------------------------------------------------------------
+    def _validate(self) -> None:
+        if not self.slaves:
+            raise InputError("no components")
+        for name, s in self.slaves.items():
+            if not isinstance(name, str) or not name or "." in name:
+                raise InputError(f"component name {name!r} must be a non-empty string without dots")
+            for attr in ("inputs", "outputs", "setup", "step", "get", "set"):
+                if not hasattr(s, attr):
+                    raise InputError(f"component {name!r} is not a Slave (no {attr!r})")
+        if not (isinstance(self.step, (int, float)) and math.isfinite(self.step) and self.step > 0):
+            raise InputError(f"step must be a positive number, got {self.step!r}")
+        self.step = float(self.step)
+        if self.algorithm not in ALGORITHMS:
+            raise InputError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
+        if self.loops not in ("error", "iterate"):
+            raise InputError(f"loops must be 'error' or 'iterate', got {self.loops!r}")
+        for c, m in self.rates.items():
+            if c not in self.slaves:
+                raise InputError(f"rates: unknown component {c!r}")
+            if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+                raise InputError(f"rates: {c!r} needs a positive integer step multiple, got {m!r}")
+        self.driven: dict[tuple[str, str], tuple[str, str]] = {}
+        for i, conn in enumerate(self.connections):
+            if len(conn) != 2:
+                raise InputError(f"connection {i + 1}: expected (from, to), got {conn!r}")
+            src, dst = conn
+            where = f"connection {src!r} -> {dst!r}: "
+            sc, sv = split_name(src, where)
+            dc, dv = split_name(dst, where)
+            for c in (sc, dc):
+                if c not in self.slaves:
+                    raise InputError(f"{where}unknown component {c!r}; components: {', '.join(self.slaves)}")
+            S, D = self.slaves[sc], self.slaves[dc]
+            if sv not in S.outputs:
+                raise InputError(f"{where}{sc!r} has no output {sv!r}" + _causality_hint(S, sv))
+            if dv not in D.inputs:
+                raise InputError(f"{where}{dc!r} has no input {dv!r}" + _causality_hint(D, dv))
+            ts, td = _type(S, sv), _type(D, dv)
+            if ts != td:
+                raise InputError(f"{where}type mismatch: {src} is {ts}, {dst} is {td}")
+            if ts != "Real":
+                raise InputError(f"{where}only Real variables can be connected ({src} is {ts})")
+            if (dc, dv) in self.driven:
+                raise InputError(f"{where}{dst} is already driven by {'.'.join(self.driven[(dc, dv)])}")
+            self.driven[(dc, dv)] = (sc, sv)
+        ex = self.extrapolation
+        if ex is None:
+            self._extrap: dict[tuple[str, str], int] = {}
+        elif isinstance(ex, int) and not isinstance(ex, bool):
+            self._extrap = {k: ex for k in self.driven} if ex > 0 else {}
+        elif isinstance(ex, Mapping):
+            self._extrap = {}
+            for ref, order in ex.items():
+                key = split_name(ref, "extrapolation: ")
+                if key not in self.driven:
+                    raise InputError(f"extrapolation: {ref!r} is not a connected input")
+                self._extrap[key] = order
+        else:
+            raise InputError(f"extrapolation must be an int or a dict, got {ex!r}")
+        for key, order in self._extrap.items():
+            if isinstance(order, bool) or not isinstance(order, int) or not 0 <= order <= 3:
+                raise InputError(f"extrapolation of {'.'.join(key)}: order must be 0..3, got {order!r}")
+        for ref, b in self.bounds.items():
+            c, v = split_name(ref, "bounds: ")
+            self._check_var(c, v, "bounds: ")
+            if len(b) != 2 or not b[0] < b[1]:
+                raise InputError(f"bounds: {ref!r} needs (lo, hi) with lo < hi, got {b!r}")
+        if self.realtime is not None and not (self.realtime > 0):
+            raise InputError(f"realtime factor must be > 0, got {self.realtime!r}")
+        self._graph_order()  # refuses an algebraic loop now, before anything runs
+
+    def _check_var(self, c: str, v: str, where: str) -> Slave:
+        if c not in self.slaves:
+            raise InputError(f"{where}unknown component {c!r}; components: {', '.join(self.slaves)}")
+        s = self.slaves[c]
+        known = getattr(s, "variables", None) or {**s.parameters, **s.inputs, **s.outputs}
+        if v not in known and v not in s.outputs and v not in s.inputs:
+            raise InputError(f"{where}component {c!r} has no variable {v!r}")
+        return s
+
+    def _feeds(self, c: str, y: str) -> set[str]:
+        s = self.slaves[c]
+        ft = getattr(s, "feedthrough", {}) or {}
+        return set(ft.get(y, ())) & set(s.inputs)
+
+    def _graph_order(self, external=(), recorded=()) -> list[list[tuple]]:
+        """Blocks (single nodes, or the node sets of algebraic loops) in the order of the t_k resolution.
+
+        Nodes are ``("in", c, u)`` for every input the master sets and ``("out", c, y)`` for every output with
+        direct feedthrough that the master reads; edges: connection ``out -> in`` and ``in -> out`` inside a
+        component where the output depends on the input."""
+        set_inputs = list(self.driven) + [k for k in external if k not in self.driven]
+        nodes: list[tuple] = [("in", c, u) for c, u in set_inputs]
+        succ: dict[tuple, list[tuple]] = {}
+        read = [(src, dst) for dst, src in self.driven.items()] + [(r, None) for r in recorded]
+        settable = set(set_inputs)
+        for (sc, sv), dst in read:
+            deps = self._feeds(sc, sv)
+            if not deps:
+                continue
+            o = ("out", sc, sv)
+            if o not in succ:
+                nodes.append(o)
+                succ[o] = []
+                for u in deps:
+                    if (sc, u) in settable:
+                        succ.setdefault(("in", sc, u), []).append(o)
+            if dst is not None:
+                succ[o].append(("in", *dst))
+        comps = list(self.slaves)
+        blocks = _tarjan(nodes, succ)
+        self.algebraic_loops_ = [_cycle_path(b, succ) for b in blocks if len(b) > 1]
+        if self.algebraic_loops_ and self.algorithm == "gauss-seidel" and self.loops == "error":
+            raise InputError("algebraic loop: " + " -> ".join(self.algebraic_loops_[0]) +
+                             " (every link of it has direct feedthrough); set loops='iterate' "
+                             "(iteration with state rollback), use jacobi, or break the feedthrough")
+        # Kahn over the condensation, preferring the components in the order given (keeps calls grouped)
+        bid = {n: i for i, b in enumerate(blocks) for n in b}
+        bsucc: dict[int, set[int]] = {i: set() for i in range(len(blocks))}
+        indeg = {i: 0 for i in range(len(blocks))}
+        for a_node, outs in succ.items():
+            for b_node in outs:
+                a, b = bid[a_node], bid[b_node]
+                if a != b and b not in bsucc[a]:
+                    bsucc[a].add(b)
+                    indeg[b] += 1
+
+        def nkey(x):
+            return (comps.index(x[1]), x[0] != "in", x[2])
+
+        def key(i):
+            return min(nkey(x) for x in blocks[i])
+
+        ready = sorted((i for i in indeg if indeg[i] == 0), key=key)
+        order = []
+        last = None
+        while ready:
+            # stay on the component just handled while it has ready nodes (fewer set/get calls)
+            pick = next((i for i in ready if last is not None and len(blocks[i]) == 1
+                         and blocks[i][0][1] == last and blocks[i][0][0] == "in"), ready[0])
+            ready.remove(pick)
+            order.append(pick)
+            last = blocks[pick][0][1] if len(blocks[pick]) == 1 else None
+            for j in bsucc[pick]:
+                indeg[j] -= 1
+                if indeg[j] == 0:
+                    ready.append(j)
+            ready.sort(key=key)
+        return [sorted(blocks[i], key=nkey) for i in order]
+
+    # -- running --------------------------------------------------------------------------------------------
+    def run(self, stop: float, inputs: Mapping[str, Any] | None = None, record: Sequence[str] | None = None,
+            writer: Any = None, progress: Any = None, close: bool = True) -> Results:
+        """Run from ``t0`` to ``stop``. ``inputs``: ``{"comp.var": f(t) or array sampled at the step}`` for
+        inputs not connected; ``record``: variables to record (default: every connected output and every
+        driven input); ``writer``: a path (CSV) or an object with ``begin(names)``, ``write(t, rows)``,
+        ``close()``; ``progress``: object with ``update(t_done)``. Returns `Results` (rows at t_0..t_n)."""
+        h, t0 = self.step, self.t0
+        if not (isinstance(stop, (int, float)) and math.isfinite(stop) and stop > t0):
+            raise InputError(f"stop time must be a number > t0 = {t0}, got {stop!r}")
+        n = int(round((stop - t0) / h))
+        if n < 1 or abs(t0 + n * h - stop) > 1e-9 * max(1.0, abs(stop)):
+            raise InputError(f"stop - t0 = {stop - t0} is not a whole number of steps of {h}")
+        ext = self._external(inputs or {}, n)
+        rec = self._record_list(record, ext)
+        if isinstance(writer, (str, Path)):
+            writer = CSVWriter(writer)
+        started: list[Slave] = []
+        stats: dict[str, Any] = {"steps": n}
+        try:
+            for name, s in self.slaves.items():
+                try:
+                    if _accepts_stop(s):
+                        s.setup(t0, stop=t0 + n * h)
+                    else:
+                        s.setup(t0)
+                except (InputError, RunError):
+                    raise
+                except Exception as exc:
+                    raise RunError(f"component {name!r}: setup failed: {exc}") from exc
+                finally:
+                    started.append(s)
+            plan = _Plan(self, ext, rec, n)
+            self.loop_source_ = plan.source
+            if writer is not None:
+                writer.begin(rec)
+            data = np.empty((n + 1, len(rec)))
+            stats.update(plan.execute(data, writer, progress))
+            results = Results(t0 + h * np.arange(n + 1), rec, data, stats)
+            return results
+        except BaseException as exc:
+            if isinstance(exc, RunError) and getattr(exc, "partial", None) is not None:
+                pass
+            raise
+        finally:
+            if writer is not None:
+                try:
+                    writer.close()
+                except Exception:
+                    pass
+            if close:
+                for s in started:
+                    try:
+                        s.close()
+                    except Exception:
+                        pass
+
+    def _external(self, inputs: Mapping[str, Any], n: int) -> dict[tuple[str, str], list[float]]:
+        times = self.t0 + self.step * np.arange(n + 1)
+        out = {}
+        for ref, src in inputs.items():
+            c, v = split_name(ref, "inputs: ")
+            if c not in self.slaves:
+                raise InputError(f"inputs: unknown component {c!r} in {ref!r}")
+            s = self.slaves[c]
+            if v not in s.inputs:
+                raise InputError(f"inputs: {c!r} has no input {v!r}" + _causality_hint(s, v))
+            if (c, v) in self.driven:
+                raise InputError(f"inputs: {ref} is already connected to {'.'.join(self.driven[(c, v)])}")
+            if _type(s, v) != "Real":
+                raise InputError(f"inputs: {ref} is {_type(s, v)}; only Real inputs can be driven")
+            if callable(src):
+                vals = None
+                try:
+                    y = np.asarray(src(times), dtype=float)
+                    if y.shape == times.shape:
+                        vals = y
+                except Exception:
+                    vals = None
+                if vals is None:
+                    try:
+                        vals = np.array([float(src(float(t))) for t in times])
+                    except Exception as exc:
+                        raise InputError(f"inputs: {ref}: the function failed: {exc}") from None
+            else:
+                try:
+                    vals = np.asarray(src, dtype=float).ravel()
+                except (TypeError, ValueError):
+                    raise InputError(f"inputs: {ref}: expected a function of t or an array of numbers") from None
+                if len(vals) == n:
+                    vals = np.append(vals, vals[-1])
+                elif len(vals) < n + 1:
+                    raise InputError(f"inputs: {ref}: {len(vals)} samples, need {n + 1} (one per step)")
+                vals = vals[: n + 1]
+            if not np.all(np.isfinite(vals)):
+                k = int(np.argmin(np.isfinite(vals)))
+                raise InputError(f"inputs: {ref}: non-finite value at t={times[k]:.9g} s")
+            out[(c, v)] = vals.tolist()
+        return out
+
+    def _record_list(self, record, ext) -> list[str]:
+        if record is None:
+            names = []
+            for (sc, sv) in self.driven.values():
+                r = f"{sc}.{sv}"
+                if r not in names:
+                    names.append(r)
+            for (c, v) in list(self.driven) + list(ext):
+                r = f"{c}.{v}"
+                if r not in names:
+                    names.append(r)
+            if not names:
+                names = [f"{c}.{y}" for c, s in self.slaves.items() for y in s.outputs if _type(s, y) == "Real"]
+            return names
+        if isinstance(record, str):
+            record = [record]
+        names = []
+        for r in record:
+            c, v = split_name(r, "record: ")
+            s = self._check_var(c, v, "record: ")
+            if _type(s, v) != "Real":
+                raise InputError(f"record: {r} is {_type(s, v)}; only Real variables can be recorded")
+            if r in names:
+                raise InputError(f"record: {r} listed twice")
+            names.append(r)
+        return names
+
+
+class _Plan:
+    """Buffers, generated loop source and the execution of one run."""
+
+    def __init__(self, m: Master, ext: dict, rec: list[str], n: int):
+        self.m, self.n = m, n
+        h = m.step
+        comps = list(m.slaves)
+        self.comps = comps
+        jacobi = m.algorithm == "jacobi"
+        rate = {c: m.rates.get(c, 1) for c in comps}
+        # what the master sets and reads on each component
+        ins = {c: [] for c in comps}
+        outs = {c: [] for c in comps}
+        for (dc, dv) in list(m.driven) + list(ext):
+            ins[dc].append(dv)
+        for (sc, sv) in m.driven.values():
+            if sv not in outs[sc]:
+                outs[sc].append(sv)
+        rec_src = []
+        for r in rec:
+            c, v = split_name(r)
+            if (c, v) in ext or (c, v) in m.driven:
+                rec_src.append(("in", c, v))
+            else:
+                if v not in outs[c]:
+                    outs[c].append(v)
+                rec_src.append(("out", c, v))
+        for r in m.bounds:
+            c, v = split_name(r)
+            if (c, v) not in ext and (c, v) not in m.driven and v not in outs[c]:
+                outs[c].append(v)
+        ns: dict[str, Any] = {"t0": m.t0, "h": h, "n": n, "_fault": self._fault, "_status": self._status,
+                              "_diverged": self._diverged}
+        self.ns = ns
+        cid = {c: i for i, c in enumerate(comps)}
+        self.cid = cid
+        self.bufs = {}
+        for c in comps:
+            s = m.slaves[c]
+            if hasattr(s, "bind_buffers"):
+                ib, push, ob, pull = s.bind_buffers(ins[c], outs[c])
+            else:
+                ib, push, ob, pull = _native_buffers(s, ins[c], outs[c])
+            i = cid[c]
+            ns[f"ib{i}"], ns[f"push{i}"], ns[f"ob{i}"], ns[f"pull{i}"] = ib, push, ob, pull
+            if hasattr(s, "bind_step"):
+                ns[f"step{i}"], fmu_status = s.bind_step(), True
+            else:
+                ns[f"step{i}"], fmu_status = s.step, False
+            self.bufs[c] = (ins[c], outs[c], fmu_status)
+            pull()  # initial outputs (valid at t0 for state outputs)
+        ext_keys = list(ext)
+        for j, key in enumerate(ext_keys):
+            ns[f"X{j}"] = ext[key]
+
+        def src_expr(c, v):
+            """Expression giving the current value feeding input (c, v)."""
+            if (c, v) in ext:
+                return f"X{ext_keys.index((c, v))}[k]"
+            sc, sv = m.driven[(c, v)]
+            if (c, v) in m._extrap:
+                j = len([k for k in ns if k.startswith("EX")])
+                ns[f"EX{j}"] = _Extrapolator(m._extrap[(c, v)], ns[f"ob{cid[sc]}"], outs[sc].index(sv),
+                                             rate[sc], bool(m._feeds(sc, sv)) and jacobi, m.t0, h)
+                return f"EX{j}(k, t)"
+            return f"ob{cid[sc]}[{outs[sc].index(sv)}]"
+
+        def push_lines(c, names=None):
+            i = cid[c]
+            names = ins[c] if names is None else names
+            lines = [f"ib{i}[{ins[c].index(v)}] = {src_expr(c, v)}" for v in names]
+            if not lines:
+                return []
+            return lines + [f"push{i}()"]
+
+        def guard(c, lines, indent):
+            r = rate[c]
+            if r == 1:
+                return [indent + x for x in lines]
+            return [indent + f"if k % {r} == 0:"] + [indent + "    " + x for x in lines]
+
+        # phase A: inputs at t_k
+        A: list[str] = []
+        self.loop_blocks = []
+        if jacobi:
+            for c in comps:
+                A += guard(c, push_lines(c), "")
+        else:
+            rec_ft = [(c, v) for kind, c, v in rec_src if kind == "out"] + \
+                     [split_name(r) for r in m.bounds]
+            for block in m._graph_order(ext_keys, rec_ft):
+                if len(block) > 1:
+                    j = len(self.loop_blocks)
+                    lb = _LoopBlock(self, block, ins, outs, src_expr)
+                    self.loop_blocks.append(lb)
+                    ns[f"LB{j}"] = lb
+                    A.append(f"LB{j}(k, t)")
+                    continue
+                kind, c, v = block[0]
+                if kind == "in":
+                    A += guard(c, [f"ib{cid[c]}[{ins[c].index(v)}] = {src_expr(c, v)}", f"push{cid[c]}()"], "")
+                else:
+                    A += guard(c, [f"pull{cid[c]}()"], "")
+            A = _merge_pushes(A)
+        # recording at t_k
+        rec_exprs = []
+        for kind, c, v in rec_src:
+            if kind == "in":
+                rec_exprs.append(f"ib{cid[c]}[{ins[c].index(v)}]")
+            else:
+                rec_exprs.append(f"ob{cid[c]}[{outs[c].index(v)}]")
+        R = [f"rec(({', '.join(rec_exprs)}{',' if len(rec_exprs) == 1 else ''}))"]
+        # phase B: steps
+        B: list[str] = []
+        for c in comps:
+            i, r = cid[c], rate[c]
+            hh = "h" if r == 1 else f"(h * {r} if k + {r} <= n else h * (n - k))"
+            call = f"step{i}(t, {hh})"
+            if self.bufs[c][2]:
+                body = [f"st = {call}", f"if st > 1: _status({i}, t, st)"]
+            else:
+                body = [f"try: {call}", f"except Exception as e: _fault({i}, t, e)"]
+            B += guard(c, body, "")
+        # phase C: outputs at t_{k+1}
+        C: list[str] = []
+        for c in comps:
+            i, r = cid[c], rate[c]
+            if not outs[c]:
+                continue
+            if not jacobi and r == 1 and all(m._feeds(c, v) for v in outs[c]):
+                continue  # every output it publishes depends on its inputs: read again at t_{k+1} in phase A
+            if r == 1:
+                C.append(f"pull{i}()")
+            else:
+                C += [f"if (k + 1) % {r} == 0 or k + 1 == n:", f"    pull{i}()"]
+        # guards: NaN/Inf anywhere in what is exchanged, explicit bounds
+        G: list[str] = []
+        vals = [f"ob{cid[c]}[{j}]" for c in comps for j in range(len(outs[c]))]
+        if vals:
+            G.append(f"_s = {' + '.join(vals)}")
+            G.append("if _s - _s != 0.0: _diverged(k + 1, None)")
+        for j, (ref, (lo, hi)) in enumerate(m.bounds.items()):
+            c, v = split_name(ref)
+            if (c, v) in ext or (c, v) in m.driven:
+                expr = f"ib{cid[c]}[{ins[c].index(v)}]"
+            else:
+                expr = f"ob{cid[c]}[{outs[c].index(v)}]"
+            G.append(f"if not ({lo!r} <= {expr} <= {hi!r}): _diverged(k + 1, {ref!r})")
+        P = []
+        if m.realtime:
+            ns["_pace"] = self._pace
+            P = ["_pace(k + 1)"]
+        body = A + R + B + C + G + P
+        src = ["def _loop(k0, k1, rec):", "    for k in range(k0, k1):", "        t = t0 + k * h"]
+        src += ["        " + x for x in body]
+        src += ["", "def _final(k, rec):", "    t = t0 + k * h"]
+        src += ["    " + x for x in A + R]
+        self.source = "\n".join(src) + "\n"
+        self.rec_src = rec_src
+        exec(compile(self.source, "<lsffc_cosim master loop>", "exec"), ns)
+        self._loop, self._final = ns["_loop"], ns["_final"]
+        self.k = 0
+
+    # failures -----------------------------------------------------------------------------------------------
+    def _status(self, i, t, st):
+        from .fmu_slave import status_name
+        c = self.comps[i]
+        s = self.m.slaves[c]
+        if st == 4 and hasattr(s, "mark_fatal"):
+            s.mark_fatal()
+        fmi = getattr(s, "fmi", 2)
+        raise RunError(f"component {c!r} failed at t={t:.9g} s: fmi{fmi}DoStep returned "
+                       f"{status_name(fmi, st)} ({st})")
+
+    def _fault(self, i, t, e):
+        c = self.comps[i]
+        if isinstance(e, RunError):
+            raise RunError(f"component {c!r} failed at t={t:.9g} s: {e}") from e
+        raise RunError(f"component {c!r} failed at t={t:.9g} s: {type(e).__name__}: {e}") from e
+
+    def _diverged(self, k, ref):
+        t = self.m.t0 + k * self.m.step
+        if ref is not None:
+            lo, hi = self.m.bounds[ref]
+            raise RunError(f"diverged at t={t:.9g} s: {ref} left its bounds [{lo}, {hi}]")
+        bad = []
+        for c in self.comps:
+            ob = self.ns[f"ob{self.cid[c]}"]
+            for j, v in enumerate(self.bufs[c][1]):
+                if not math.isfinite(ob[j]):
+                    bad.append(f"{c}.{v} = {ob[j]}")
+        raise RunError(f"diverged at t={t:.9g} s: non-finite value(s): {', '.join(bad)}")
+
+    def _pace(self, k):
+        target = self._wall0 + (k * self.m.step) / self.m.realtime
+        now = _time.perf_counter()
+        late = now - target
+        if late > 0:
+            if late > self._max_late:
+                self._max_late = late
+            self._overruns += 1
+            return
+        if -late > 0.002:
+            _time.sleep(-late - 0.001)
+        while _time.perf_counter() < target:
+            pass
+
+    # execution ----------------------------------------------------------------------------------------------
+    def execute(self, data: np.ndarray, writer, progress) -> dict:
+        m, n = self.m, self.n
+        chunk = m.chunk
+        if m.realtime:
+            chunk = max(1, min(chunk, int(0.1 * m.realtime / m.step)))
+        rows: list[tuple] = []
+        k = 0
+        self._overruns, self._max_late = 0, 0.0
+        wall0 = _time.perf_counter()
+        self._wall0 = wall0
+        flushed = 0
+
+        def flush():
+            nonlocal flushed, rows
+            if not rows:
+                return
+            block = np.array(rows, dtype=float).reshape(len(rows), data.shape[1])
+            data[flushed: flushed + len(rows)] = block
+            if writer is not None:
+                writer.write(m.t0 + m.step * np.arange(flushed, flushed + len(rows)), block)
+            flushed += len(rows)
+            rows = []
+
+        try:
+            while k < n:
+                k1 = min(n, k + chunk)
+                self._loop(k, k1, rows.append)
+                k = k1
+                flush()
+                if progress is not None:
+                    progress.update(k * m.step)
+            self._final(n, rows.append)
+            flush()
+        except BaseException as exc:
+            # rows recorded before the failing step are valid: keep them (data and file)
+            rows = rows[: max(0, len(rows))]
+            try:
+                flush()
+            finally:
+                if isinstance(exc, RunError):
+                    exc.rows_written = flushed
+            raise
+        wall = _time.perf_counter() - wall0
+        stats = {"wall_s": wall, "us_per_step": 1e6 * wall / n}
+        if m.realtime:
+            stats.update(realtime_factor=m.realtime, overruns=self._overruns, max_lateness_s=self._max_late)
+        if getattr(self, "loop_blocks", None):
+            stats["loop_iterations_max"] = max(b.max_iter for b in self.loop_blocks)
+            stats["loop_iterations_mean"] = float(np.mean([b.total / max(1, b.calls) for b in self.loop_blocks]))
+        return stats
+
+
+def _merge_pushes(lines: list[str]) -> list[str]:
+    """Drop a ``pushN()`` that is immediately followed (after more ``ibN[..] =`` lines) by another ``pushN()``:
+    consecutive inputs of one component become one set call."""
+    out: list[str] = []
+    for x in lines:
+        if out and x.startswith("ib") and not x.startswith("if"):
+            i = x[2: x.index("[")]
+            # look back over the trailing lines of this component
+            j = len(out) - 1
+            while j >= 0 and out[j].startswith(f"ib{i}["):
+                j -= 1
+            if j >= 0 and out[j] == f"push{i}()" and all(o.startswith(f"ib{i}[") for o in out[j + 1:]):
+                out.pop(j)
+        out.append(x)
+    return out
+
+
+class _NativeBuf(list):
+    pass
+
+
+def _native_buffers(s: Slave, ins, outs):
+    set_inputs, get_outputs = s.bind(ins, outs) if hasattr(s, "bind") else (
+        (lambda vals: s.set(ins, vals)), (lambda: s.get(outs)))
+    ib = [float(s.inputs.get(v, 0.0)) for v in ins]
+    ob = [0.0] * len(outs)
+
+    def push():
+        set_inputs(ib)
+
+    def pull():
+        ob[:] = get_outputs()
+
+    if not outs:
+        pull = _noop  # noqa: F811
+    return ib, push, ob, pull
+
+
+def _noop():
+    pass
+
+
+class _Extrapolator:
+    """Polynomial extrapolation of one source output, from its latest samples (time stamped), to time t."""
+
+    def __init__(self, order, buf, idx, rate, lagged, t0, h):
+        self.order, self.buf, self.idx, self.rate, self.lagged, self.t0, self.h = order, buf, idx, rate, lagged, t0, h
+        self.ts: list[float] = []
+        self.vs: list[float] = []
+
+    def __call__(self, k, t):
+        r = self.rate
+        kk = (k - 1) if self.lagged else k
+        stamp = self.t0 + self.h * r * (max(kk, 0) // r)
+        v = self.buf[self.idx]
+        if not self.ts or stamp > self.ts[-1]:
+            self.ts.append(stamp)
+            self.vs.append(v)
+            if len(self.ts) > self.order + 1:
+                del self.ts[0], self.vs[0]
+        else:
+            self.vs[-1] = v
+        ts, vs = self.ts, self.vs
+        if len(ts) == 1 or t == ts[-1]:
+            return vs[-1]
+        y = 0.0
+        for i in range(len(ts)):  # Lagrange form through the stored samples
+            li = 1.0
+            for j in range(len(ts)):
+                if j != i:
+                    li *= (t - ts[j]) / (ts[i] - ts[j])
+            y += li * vs[i]
+        return y
+
+
+class _LoopBlock:
+    """One algebraic loop, resolved at t_k by fixed-point sweeps with state rollback before each sweep."""
+
+    def __init__(self, plan: _Plan, block, ins, outs, src_expr):
+        m = plan.m
+        self.m, self.plan = m, plan
+        self.comps = []
+        for _, c, _ in block:
+            if c not in self.comps:
+                self.comps.append(c)
+        ns = plan.ns
+        lines = []
+        for c in self.comps:
+            i = plan.cid[c]
+            names = [v for kind, cc, v in block if kind == "in" and cc == c]
+            for v in names:
+                lines.append(f"ib{i}[{ins[c].index(v)}] = {src_expr(c, v)}")
+            if names:
+                lines.append(f"push{i}()")
+            if any(kind == "out" and cc == c for kind, cc, _ in block):
+                lines.append(f"pull{i}()")
+        outs_vals = [f"ob{plan.cid[c]}[{outs[c].index(v)}]" for kind, c, v in block if kind == "out"]
+        src = "def _sweep(k, t):\n" + "".join(f"    {x}\n" for x in lines)
+        src += f"    return ({', '.join(outs_vals)},)\n"
+        exec(compile(src, "<lsffc_cosim loop sweep>", "exec"), ns)
+        self.sweep = ns["_sweep"]
+        self.source = src
+        self.rollback = all(_can_state(m.slaves[c]) for c in self.comps)
+        self.max_iter, self.total, self.calls = 0, 0, 0
+
+    def __call__(self, k, t):
+        m = self.m
+        slaves = [m.slaves[c] for c in self.comps]
+        states = [s.get_state() for s in slaves] if self.rollback else None
+        prev = self.sweep(k, t)
+        it = 1
+        try:
+            while True:
+                if states is not None:
+                    for s, st in zip(slaves, states):
+                        s.set_state(st)
+                cur = self.sweep(k, t)
+                it += 1
+                err = max(abs(a - b) for a, b in zip(cur, prev))
+                scale = max(1.0, max(abs(a) for a in cur))
+                if err <= m.loop_tolerance * scale:
+                    break
+                if not math.isfinite(err) or it >= m.loop_max_iterations:
+                    raise RunError(f"algebraic loop {' -> '.join(self.comps)} did not converge at t={t:.9g} s "
+                                   f"after {it} sweeps (last change {err:.3g})")
+                prev = cur
+        finally:
+            if states is not None:
+                for s, st in zip(slaves, states):
+                    if hasattr(s, "free_state"):
+                        s.free_state(st)
+        self.max_iter = max(self.max_iter, it)
+        self.total += it
+        self.calls += 1
+
+
+def _can_state(s) -> bool:
+    return getattr(s, "can_get_set_state", True)
+
+
+def _accepts_stop(s) -> bool:
+    import inspect
+    try:
+        return "stop" in inspect.signature(s.setup).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _type(s: Slave, v: str) -> str:
+    return (getattr(s, "types", None) or {}).get(v, "Real")
+
+
+def _causality_hint(s: Slave, v: str) -> str:
+    if v in s.outputs:
+        return f" ({v!r} is an output)"
+    if v in s.inputs:
+        return f" ({v!r} is an input)"
+    if v in (s.parameters or {}):
+        return f" ({v!r} is a parameter)"
+    return ""
+
+
+def _tarjan(nodes, succ):
+    index, low, on, stack, out = {}, {}, set(), [], []
+    counter = [0]
+
+    def visit(v):
+        work = [(v, iter(succ.get(v, ())))]
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        while work:
+            node, it = work[-1]
+            advanced = False
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter[0]
+                    counter[0] += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(succ.get(w, ()))))
+                    advanced = True
+                    break
+                if w in on:
+                    low[node] = min(low[node], index[w])
+            if advanced:
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == node:
+                        break
+                out.append(comp)
+
+    for v in nodes:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def _cycle_path(scc, succ) -> list[str]:
+    """A readable cycle inside a strongly connected set: ``["a.y", "b.u", "b.z", "a.v", "a.y"]``."""
+    members = set(scc)
+    start = next(n for n in scc if n[0] == "out") if any(n[0] == "out" for n in scc) else scc[0]
+    path, seen, node = [start], {start}, start
+    while True:
+        nxt = next(w for w in succ.get(node, ()) if w in members)
+        path.append(nxt)
+        if nxt in seen:
+            path = path[path.index(nxt):]
+            break
+        seen.add(nxt)
+        node = nxt
+    return [f"{c}.{v}" for _, c, v in path]

@@ -1,0 +1,87 @@
+"""Results of a run: in-memory arrays (`Results`) and the streaming CSV writer (`CSVWriter`).
+
+The CSV has a header ``time,comp.var,...`` and one row per communication point; values are written with
+``repr`` (shortest round-trip form, so reading the file back gives the same doubles). The writer flushes after
+every chunk the master hands it, so a run that fails or is interrupted leaves every row computed so far on disk.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+
+
+class Results:
+    """``Results.time`` (n,), ``Results[name]`` (n,) for each recorded ``comp.var``; ``names``; ``stats`` (dict:
+    steps, wall_s, us_per_step, and realtime / loop figures when those features were on)."""
+
+    def __init__(self, time: np.ndarray, names: Sequence[str], data: np.ndarray, stats: dict | None = None):
+        self.time = time
+        self.names = list(names)
+        self.data = data
+        self.stats = stats or {}
+        self._index = {n: i for i, n in enumerate(self.names)}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.data[:, self._index[name]]
+        except KeyError:
+            raise KeyError(f"{name!r} was not recorded; recorded: {', '.join(self.names)}") from None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._index
+
+    def keys(self):
+        return list(self.names)
+
+    def __len__(self):
+        return len(self.time)
+
+    def __repr__(self):
+        return f"Results({len(self.time)} rows, {self.names})"
+
+
+class CSVWriter:
+    """Streams rows to ``path`` (columns ``time`` + names); ``begin(names)``, ``write(t, rows)``, ``close()``."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._fh = None
+        self.rows = 0
+
+    def begin(self, names: Sequence[str]) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(self.path, "w", newline="")
+        csv.writer(self._fh).writerow(["time", *names])
+        self._fh.flush()
+
+    def write(self, t: np.ndarray, rows: np.ndarray) -> None:
+        if len(t) == 0:
+            return
+        block = np.column_stack([t, rows]) if rows.size else t[:, None]
+        self._fh.write("\n".join(",".join(map(repr, r)) for r in block.tolist()))
+        self._fh.write("\n")
+        self._fh.flush()
+        self.rows += len(t)
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def read_results_csv(path: str | Path) -> Results:
+    """Read a results CSV written by `CSVWriter` back into `Results`."""
+    path = Path(path)
+    with open(path, newline="") as fh:
+        header = next(csv.reader(fh), None)
+    if not header or header[0] != "time":
+        raise InputError(f"{path}: not a results file (first column must be 'time')")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.size == 0:
+        data = np.zeros((0, len(header)))
+    return Results(data[:, 0].copy(), header[1:], data[:, 1:].copy())
