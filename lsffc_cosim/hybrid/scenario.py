@@ -1,0 +1,184 @@
+"""A hybrid simulation as a co-simulation scenario: structure slave + rig slaves + controller + plant FMU.
+
+Components and signal path (all stepped by `lsffc_cosim.cosim.master.Master`, Gauss-Seidel, 4096 Hz)::
+
+    ag ──> structure ──x_t──> daq ──x_t_q──> ctrl ──u──> dac ──x_ref──> plant (FMU)
+              ^                ^  └──x_m────────^                          │
+              └──── f_e ───────┴──── x, force ─────────────────────────────┘
+
+``structure`` (`StructureSlave`) integrates the numerical substructure; ``daq`` (`physical.Sensors`) adds the
+sensor noise, the A/D converters and the one-sample force delay; ``dac`` (`physical.Converter`) is the D/A on the
+command; ``plant`` is the benchmark2020 actuator + specimen FMU (its ``x_ref`` input drives the inner loop).
+``ctrl`` is one of: ``none`` (no component: x_t_q drives the D/A), ``sample`` (PI + lead), ``poly`` (polynomial
+extrapolation), ``lssvm`` / ``lssvm+fb`` (LS-SVM feed-forward, alone or plus a PI on the tracking error), or any
+user slave / ``.fmu``: its input ``x_t`` (or ``x_des``, ``x_ref``) gets the target, ``x_m`` (if present) the
+measurement, and its output ``u`` is the command.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError, RunError
+from .criteria import evaluate
+from .excitation import load_record
+from .partition import Specimen, partition
+from .physical import Converter, Sensors
+from .structure import StructureSlave, simulate_structure
+
+CONTROLLERS = ("none", "sample", "poly", "lssvm", "lssvm+fb")
+TARGET_INPUTS = ("x_t", "x_des", "x_ref")
+
+
+@dataclass(frozen=True)
+class HybridSetup:
+    """Everything one run needs; `replace(setup, ...)` derives variants (trials, records, structures)."""
+
+    structure: Any = "case1"
+    record: Any = "elcentro"
+    scale: float = 0.4
+    controller: Any = "sample"          # a name of CONTROLLERS, a Slave, a .fmu path, or "module:Class"
+    fs: float = 4096.0
+    duration: float | None = None       # None: the whole record
+    integrator: str = "exact"
+    noise: bool = True
+    seed: int = 0                       # sensor noise
+    perturbation: dict | None = None    # lumped plant values (rig.NOMINAL keys); None: nominal plant
+    poly_order: int = 3
+    poly_tau: float = 0.024
+    feedforward: Any = None             # fitted InverseHysteresisModel or a model file, for lssvm*
+    fb_kp: float = 0.5                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
+    fb_ki: float = 20.0
+    divergence_factor: float = 20.0     # |x_t| beyond this many reference peaks: unstable
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.fs
+
+
+@dataclass
+class HybridRun:
+    setup: HybridSetup
+    time: np.ndarray
+    ag: np.ndarray
+    x_ref: np.ndarray                    # (n_dof, N) reference structure
+    stable: bool
+    J: dict | None = None
+    signals: dict = field(default_factory=dict)   # x_m, x_t, x_num (n_dof, N), u, x_act, f_e
+    wall_s: float = 0.0
+    us_per_step: float = 0.0
+    message: str = ""
+
+
+def _controller(setup: HybridSetup):
+    """(slave or None, target input name, measured input name or None)."""
+    c = setup.controller
+    dt = setup.dt
+    if isinstance(c, str) and c in CONTROLLERS:
+        if c == "none":
+            return None, None, None
+        if c == "sample":
+            from ..control.benchmark import PILeadController
+            return PILeadController("ctrl", parameters={"dt": dt}), "x_t", "x_m"
+        if c == "poly":
+            from ..control.benchmark import PolyExtrapolation
+            return PolyExtrapolation("ctrl", parameters={"order": setup.poly_order, "tau": setup.poly_tau,
+                                                         "dt": dt}), "x_t", None
+        from .feedforward import feedforward_slave
+        if setup.feedforward is None:
+            raise InputError(f"controller {c!r} needs a trained feed-forward model (setup.feedforward)")
+        s = feedforward_slave(setup.feedforward, dt, feedback=(c == "lssvm+fb"), kp=setup.fb_kp, ki=setup.fb_ki)
+        return s, ("x_t" if "x_t" in s.inputs else "x_des"), ("x_m" if "x_m" in s.inputs else None)
+    if isinstance(c, (str, Path)) and str(c).lower().endswith(".fmu"):
+        from ..cosim.fmu_slave import FMUSlave
+        s = FMUSlave(c, "ctrl")
+    elif isinstance(c, str) and ":" in c:
+        import importlib
+        mod, _, cls = c.partition(":")
+        try:
+            s = getattr(importlib.import_module(mod), cls)("ctrl")
+        except (ImportError, AttributeError) as exc:
+            raise InputError(f"controller {c!r}: cannot import ({exc})") from None
+    elif hasattr(c, "inputs") and hasattr(c, "outputs") and hasattr(c, "step"):
+        s = c
+    else:
+        raise InputError(f"unknown controller {c!r}: use one of {', '.join(CONTROLLERS)}, a .fmu file or "
+                         "'module:Class'")
+    target = next((n for n in TARGET_INPUTS if n in s.inputs), None)
+    if target is None or "u" not in s.outputs:
+        raise InputError(f"controller {c!r} needs an input named one of {', '.join(TARGET_INPUTS)} and an output 'u'"
+                         f" (has inputs {list(s.inputs)}, outputs {list(s.outputs)})")
+    return s, target, ("x_m" if "x_m" in s.inputs else None)
+
+
+def build(setup: HybridSetup, plant=None):
+    """Components, connections, external inputs, recorded names, stop time and the sampled record."""
+    from ..cosim.fmu_slave import FMUSlave
+    from .rig import plant_fmu, plant_parameters
+
+    gm = load_record(setup.record, setup.scale)
+    ag = gm.sample(setup.fs, setup.duration)
+    if ag.size < 64:
+        raise InputError(f"record {gm.name!r}: {ag.size} samples at {setup.fs} Hz is too short to evaluate")
+    part = partition(setup.structure, Specimen())
+    structure = StructureSlave("structure", part, integrator=setup.integrator, dt=setup.dt)
+    daq = Sensors("daq", parameters={"seed": int(setup.seed), **({} if setup.noise else
+                                                                   {"x_noise_std": 0.0, "f_noise_std": 0.0})})
+    dac = Converter("dac")
+    fmu = plant if plant is not None else plant_fmu()
+    params = {"inner_loop": True, **plant_parameters(setup.perturbation)}
+    plant_slave = FMUSlave(fmu, "plant", parameters=params)
+    ctrl, target, measured = _controller(setup)
+    slaves = {"structure": structure, "daq": daq}
+    conns = [("structure.x_t", "daq.x_t"), ("plant.x", "daq.x"), ("plant.force", "daq.force"),
+             ("daq.f_e", "structure.f_e"), ("dac.out", "plant.x_ref")]
+    if ctrl is None:
+        conns.append(("daq.x_t_q", "dac.in"))
+    else:
+        slaves["ctrl"] = ctrl
+        conns += [("daq.x_t_q", f"ctrl.{target}"), ("ctrl.u", "dac.in")]
+        if measured:
+            conns.append(("daq.x_m", f"ctrl.{measured}"))
+    slaves["dac"] = dac
+    slaves["plant"] = plant_slave
+    n = part.n_dof
+    record = ["daq.x_m", "structure.x_t", *[f"structure.x{i + 1}" for i in range(n)], "plant.x", "dac.out",
+              "daq.f_e"]
+    stop = (ag.size - 1) * setup.dt
+    return slaves, conns, {"structure.ag": ag}, record, stop, ag, part
+
+
+def simulate(setup: HybridSetup, plant=None, progress=None) -> HybridRun:
+    """Run one hybrid simulation through the master; J1-J9 against the reference (None when unstable)."""
+    from ..cosim.master import Master
+
+    slaves, conns, inputs, record, stop, ag, part = build(setup, plant)
+    x_ref = simulate_structure(part.full, ag, setup.dt, integrator="exact", specimen=None)
+    peak = float(np.max(np.abs(x_ref[part.dof]))) or 1e-3
+    bound = setup.divergence_factor * peak
+    master = Master(slaves, conns, step=setup.dt, bounds={"structure.x_t": (-bound, bound)})
+    t = np.arange(ag.size) * setup.dt
+    run = HybridRun(setup=setup, time=t, ag=ag, x_ref=x_ref, stable=False)
+    t0 = time.perf_counter()
+    try:
+        res = master.run(stop, inputs=inputs, record=record, progress=progress)
+    except RunError as exc:
+        if "diverged" not in str(exc):
+            raise
+        run.wall_s = time.perf_counter() - t0
+        run.message = str(exc)
+        return run
+    run.wall_s = time.perf_counter() - t0
+    run.us_per_step = float(res.stats.get("us_per_step", 1e6 * run.wall_s / max(1, ag.size - 1)))
+    n = part.n_dof
+    sig = {"x_m": res["daq.x_m"], "x_t": res["structure.x_t"],
+           "x_num": np.vstack([res[f"structure.x{i + 1}"] for i in range(n)]),
+           "x_act": res["plant.x"], "u": res["dac.out"], "f_e": res["daq.f_e"]}
+    run.signals = sig
+    run.stable = True
+    run.J = evaluate(sig["x_m"], sig["x_t"], x_ref, sig["x_num"], setup.dt)
+    return run
