@@ -43,7 +43,7 @@ def pi_reference(e, h, kp=2.0, ki=95.0):
     return np.array(u)
 
 
-@pytest.mark.parametrize("fmi", [2])
+@pytest.mark.parametrize("fmi", [2, 3])
 def test_exported_fmus_validate(fmi):
     assert validate_fmu(str(export_fmu(pi_spec(), fmi=fmi))) == []
     assert validate_fmu(str(export_fmu(oscillator_spec(), fmi=fmi))) == []

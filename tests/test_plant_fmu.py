@@ -43,6 +43,12 @@ def test_validates(fmu):
     assert validate_fmu(str(fmu[1])) == []
 
 
+@pytest.mark.parametrize("variant", ["linear", "nonlinear"])
+def test_fmi3_validates(variant):
+    assert validate_fmu(str(build_actuator_fmu("benchmark2020", fmi=3, variant=variant))) == []
+    assert validate_fmu(str(build_actuator_fmu("hifij", fmi=2, variant=variant))) == []
+
+
 @pytest.mark.parametrize("h", [1e-3, 1 / 4096])
 @pytest.mark.parametrize("signal", ["step", "chirp"])
 def test_cs_matches_exact_zoh(fmu, h, signal):

@@ -1,9 +1,84 @@
-"""FMI 3.0 modelDescription.xml (placeholder until the FMI 3 wrapper lands)."""
+"""FMI 3.0 modelDescription.xml and sources/buildDescription.xml from a `Layout` (CS, plus ME if continuous)."""
+from __future__ import annotations
+
+from xml.sax.saxutils import quoteattr as q
+
+from .fmi2 import GENERATION_TOOL, _unit_attr, fmt, unit_definitions
+from .layout import Layout
 
 
-def model_description(layout, guid, sources, timestamp=""):
-    return ""
+def model_description(layout: Layout, guid: str, sources: list[str], timestamp: str = "") -> str:
+    spec = layout.spec
+    me = spec.continuous and spec.model_exchange
+    caps = 'canGetAndSetFMUState="true" canSerializeFMUState="true"'
+    out = (f'<?xml version="1.0" encoding="UTF-8"?>\n'
+           f'<fmiModelDescription fmiVersion="3.0" modelName={q(spec.name)} instantiationToken={q(guid)}\n'
+           f'  description={q(spec.description)} author={q(spec.author)} version={q(spec.version)}\n'
+           f'  generationTool={q(GENERATION_TOOL)}'
+           + (f' generationDateAndTime={q(timestamp)}' if timestamp else "")
+           + ' variableNamingConvention="flat">\n')
+    if me:
+        out += f'  <ModelExchange modelIdentifier={q(spec.name)} {caps} needsCompletedIntegratorStep="false"/>\n'
+    out += (f'  <CoSimulation modelIdentifier={q(spec.name)} {caps} canHandleVariableCommunicationStepSize="true"\n'
+            '    providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>\n')
+    out += unit_definitions(layout)
+    out += ('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad values, unknown references"/>\n'
+            '    <Category name="logAll" description="debug messages"/>\n  </LogCategories>\n')
+    t0, t1, h = spec.default_experiment
+    out += f'  <DefaultExperiment startTime={q(fmt(t0))} stopTime={q(fmt(t1))} stepSize={q(fmt(h))}/>\n'
+    out += '  <ModelVariables>\n    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" description="simulation time"/>\n'
+    for s in layout.all:
+        v = s.var
+        desc = f" description={q(v.description)}" if v.description else ""
+        if s.kind in ("parameter", "solver"):
+            attrs = 'causality="parameter" variability="tunable"'
+        elif s.kind == "input":
+            attrs = 'causality="input" variability="continuous"'
+        elif s.kind == "output":
+            attrs = 'causality="output" variability="continuous" initial="calculated"'
+        elif s.kind == "state":
+            attrs = f'causality="local" variability="{"continuous" if spec.continuous else "discrete"}" initial="exact"'
+        else:
+            attrs = 'causality="local" variability="continuous" initial="calculated"'
+        if v.type == "Boolean":
+            out += (f'    <Boolean name={q(v.name)} valueReference="{s.vr}" {attrs}{desc}'
+                    f' start="{"true" if v.start else "false"}"/>\n')
+            continue
+        extra = _unit_attr(v)
+        if v.min is not None:
+            extra += f" min={q(fmt(v.min))}"
+        if v.max is not None:
+            extra += f" max={q(fmt(v.max))}"
+        if s.kind == "state" and spec.continuous and v.nominal != 1.0:
+            extra += f" nominal={q(fmt(v.nominal))}"
+        if s.kind == "derivative":
+            extra += f' derivative="{s.state_index + 1}"'
+        if s.kind not in ("output", "derivative"):
+            extra += f" start={q(fmt(v.start))}"
+        out += f'    <Float64 name={q(v.name)} valueReference="{s.vr}" {attrs}{desc}{extra}/>\n'
+    out += "  </ModelVariables>\n  <ModelStructure>\n"
+    x0, u0, y0, dx0 = (layout.offsets[k] for k in ("x", "u", "y", "dx"))
+
+    def deps(states, inputs, with_states):
+        vrs = sorted(([x0 + j + 1 for j in states] if with_states else []) + [u0 + j + 1 for j in inputs])
+        return " ".join(map(str, vrs))
+
+    for k, (st, inp) in enumerate(layout.out_deps):
+        out += f'    <Output valueReference="{y0 + k + 1}" dependencies="{deps(st, inp, me)}"/>\n'
+    if me:
+        for k, (st, inp) in enumerate(layout.der_deps):
+            out += f'    <ContinuousStateDerivative valueReference="{dx0 + k + 1}" dependencies="{deps(st, inp, True)}"/>\n'
+    unknowns = [y0 + k + 1 for k in range(len(spec.outputs))]
+    if me:
+        unknowns += [dx0 + k + 1 for k in range(len(spec.states))]
+    for vr in sorted(unknowns):
+        out += f'    <InitialUnknown valueReference="{vr}"/>\n'
+    return out + "  </ModelStructure>\n</fmiModelDescription>\n"
 
 
-def build_description(name, sources):
-    return ""
+def build_description(model_identifier: str, sources: list[str]) -> str:
+    files = "".join(f'\n        <SourceFile name={q(s)}/>' for s in sources)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier={q(model_identifier)}>\n'
+            f'    <SourceFileSet language="C99">{files}\n    </SourceFileSet>\n'
+            '  </BuildConfiguration>\n</fmiBuildDescription>\n')
