@@ -55,7 +55,7 @@ def actuator_spec(params="benchmark2020", variant: str = "linear") -> ModelSpec:
               for n in mdl.states]
     name = f"actuator_{p.name}_{variant}" if p.name.isidentifier() else f"actuator_{variant}"
     desc = (f"Servo-hydraulic actuator, parameter set {p.name!r}, {variant} variant, "
-            f"{int(p['valve_order'])}-order servo valve. u_valve in {cmd_desc}; x_ref in m. "
+            f"{'1st' if p['valve_order'] == 1 else '2nd'}-order servo valve. u_valve in {cmd_desc}; x_ref in m. "
             f"CS: RK4 with ceil(h/cs_step_max) substeps. {p.description}")
     return ModelSpec(name=name, states=states, inputs=inputs, outputs=outputs, parameters=pars,
                      output=mdl.out, ode=mdl.ode, description=desc, default_experiment=(0.0, 2.0, 1e-3), cs_step_max=1e-4)
