@@ -3,6 +3,7 @@
 One update per ``step`` (whatever h), inputs ``u0..``, outputs ``y0..``, feedthrough from the nonzeros of D.
 Plain Python floats (no numpy per step), so it is both an exact reference component for tests and a cheap
 native slave for benchmarks. The same system as an FMU: `lsffc_cosim.cosim.testfmu.build_dlti_fmu`.
+`linear_loop_reference` solves a whole interconnection of such systems with stacked matrices.
 """
 from __future__ import annotations
 
@@ -49,3 +50,60 @@ class DiscreteLinearSlave(Slave):
 
     def _set_internal(self, x):
         self.x = list(x)
+
+
+def linear_loop_reference(systems, connections, ext, n, algorithm):
+    """Exact solution of a loop of discrete linear systems by stacked matrices (no ordering involved); the
+    independent reference the master is tested against.
+
+    systems: {name: (A, B, C, D)}; connections: [("a.y0", "b.u1")]; ext: {"b.u0": values (n+1,)}.
+    gauss-seidel: y_k = C x_k + D u_k with u_k = M y_k + E r_k solved exactly at every k;
+    jacobi: u_k = M y~_k + E r_k with y~_k = C x_k + D u_{k-1} (outputs read after the previous step)."""
+    names = list(systems)
+    sizes = {c: (np.shape(A)[0], np.shape(B)[1], np.shape(C)[0]) for c, (A, B, C, D) in systems.items()}
+    ox = np.cumsum([0] + [sizes[c][0] for c in names])
+    ou = np.cumsum([0] + [sizes[c][1] for c in names])
+    oy = np.cumsum([0] + [sizes[c][2] for c in names])
+    nx, nu, ny = ox[-1], ou[-1], oy[-1]
+    A, B, C, D = np.zeros((nx, nx)), np.zeros((nx, nu)), np.zeros((ny, nx)), np.zeros((ny, nu))
+    for i, c in enumerate(names):
+        a, b, cc, d = (np.atleast_2d(np.asarray(M, float)) for M in systems[c])
+        A[ox[i]:ox[i + 1], ox[i]:ox[i + 1]] = a
+        B[ox[i]:ox[i + 1], ou[i]:ou[i + 1]] = b
+        C[oy[i]:oy[i + 1], ox[i]:ox[i + 1]] = cc
+        D[oy[i]:oy[i + 1], ou[i]:ou[i + 1]] = d
+
+    def uidx(ref):
+        c, v = ref.split(".")
+        return ou[names.index(c)] + int(v[1:])
+
+    def yidx(ref):
+        c, v = ref.split(".")
+        return oy[names.index(c)] + int(v[1:])
+
+    M = np.zeros((nu, ny))
+    for s, d in connections:
+        M[uidx(d), yidx(s)] = 1.0
+    R = np.zeros((n + 1, nu))
+    for ref, vals in ext.items():
+        R[:, uidx(ref)] = vals
+    x = np.zeros(nx)
+    u_prev = np.zeros(nu)
+    Y, U = np.zeros((n + 1, ny)), np.zeros((n + 1, nu))
+    for k in range(n + 1):
+        if algorithm == "gauss-seidel":
+            y = np.linalg.solve(np.eye(ny) - D @ M, C @ x + D @ R[k])
+            u = M @ y + R[k]
+        else:
+            y = C @ x + D @ u_prev
+            u = M @ y + R[k]
+        Y[k], U[k] = y, u
+        x = A @ x + B @ u
+        u_prev = u
+    out = {}
+    for i, c in enumerate(names):
+        for j in range(sizes[c][2]):
+            out[f"{c}.y{j}"] = Y[:, oy[i] + j]
+        for j in range(sizes[c][1]):
+            out[f"{c}.u{j}"] = U[:, ou[i] + j]
+    return out
