@@ -1,0 +1,134 @@
+"""The CasADi actuator model and its parameter sets: nonlinear variant vs linear, saturation and end stops,
+1st-order valve option, and parameter-file checking."""
+import json
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+
+from lsffc_cosim.errors import InputError
+from lsffc_cosim.fmi.chost import run_fmu
+from lsffc_cosim.plant.build import build_actuator_fmu
+from lsffc_cosim.plant.model import linear_state_space
+from lsffc_cosim.plant.params import PARAM_DIR, load_params
+
+
+@pytest.mark.parametrize("name", ["benchmark2020", "sharghi2020", "hifij"])
+@pytest.mark.parametrize("inner", [True, False])
+def test_nonlinear_linearises_to_linear(name, inner):
+    lin = linear_state_space(name, inner)
+    nonlin = linear_state_space(name, inner, variant="nonlinear")
+    for a, b in zip(lin, nonlin):
+        assert np.array_equal(a, b)
+
+
+def _step_x(fmu, amp, n=300):
+    return run_fmu(fmu, {"x_ref": np.full(n, amp)}, ["x"], h=1e-3)["x"]
+
+
+def test_nonlinear_matches_linear_at_small_amplitude():
+    lin = build_actuator_fmu("benchmark2020", variant="linear")
+    nl = build_actuator_fmu("benchmark2020", variant="nonlinear")
+    rel = {}
+    for amp in (1e-5, 1e-4, 1e-3):
+        a, b = _step_x(lin, amp), _step_x(nl, amp)
+        rel[amp] = np.max(np.abs(a - b)) / np.max(np.abs(a))
+    assert rel[1e-5] < 1e-3
+    # the orifice term deviates at second order in amplitude: the relative gap grows ~ linearly with it
+    assert 5 < rel[1e-4] / rel[1e-5] < 20 and 5 < rel[1e-3] / rel[1e-4] < 20, rel
+
+
+def test_nonlinear_spool_saturation_and_end_stop():
+    """hifij open loop, 20 V held with u_sat raised to 20 V: the linear spool goes to 2 (1 m/s), the nonlinear
+    opening saturates at 1 (no-load speed k_q/A = 0.5 m/s, less the orifice drop), and the piston stops at x_max."""
+    p = load_params("hifij")
+    par = {"inner_loop": False, "u_sat": 20.0}
+    u = {"u_valve": np.full(1200, 20.0)}
+    r = run_fmu(build_actuator_fmu("hifij", variant="nonlinear"), u, ["x", "xdot"], h=1e-3, parameters=par)
+    rl = run_fmu(build_actuator_fmu("hifij", variant="linear"), u, ["x", "xdot"], h=1e-3, parameters=par)
+    v_free = p["k_q"] / p["A"]
+    travel = (r["x"] > 0.05) & (r["x"] < 0.12)
+    assert travel.sum() > 50
+    # steady travel speed: k_q sqrt(1 - c v / (A p_s)) / A (leakage is negligible here)
+    v_expected = v_free * np.sqrt(1 - p["c"] * v_free / (p["A"] * p["p_s"]))
+    assert np.allclose(r["xdot"][travel], v_expected, rtol=0.02)
+    assert abs(r["x"][-1] - p["x_max"]) < 2e-3  # end-stop penetration under the full supply force
+    assert abs(r["xdot"][-1]) < 1e-3
+    travel_l = (rl["x"] > 0.05) & (rl["x"] < 0.12)
+    assert np.mean(rl["xdot"][travel_l]) == pytest.approx(2 * v_free, rel=0.05)  # still ringing: mean speed
+    assert rl["x"][-1] > 0.5  # the linear model has neither stops nor orifice limits
+
+
+def test_first_order_valve_option(tmp_path):
+    raw = json.loads((PARAM_DIR / "benchmark2020.json").read_text())
+    raw["name"] = "bm_valve1"
+    raw["parameters"]["valve_order"]["value"] = 1
+    path = tmp_path / "bm_valve1.json"
+    path.write_text(json.dumps(raw))
+    A, B, C, D = linear_state_space(path, True)
+    assert A.shape == (4, 4)
+    fmu = build_actuator_fmu(path)
+    h, n = 1e-3, 400
+    r = run_fmu(fmu, {"x_ref": np.full(n, 0.01)}, ["x"], h=h)
+    M = sl.expm(np.block([[A, B], [np.zeros((2, 6))]]) * h)
+    x, ref = np.zeros(4), []
+    for _ in range(n):
+        x = M[:4, :4] @ x + M[:4, 4:] @ [0.01, 0.0]
+        ref.append(C[0] @ x)
+    assert np.max(np.abs(r["x"] - ref)) < 1e-6 * np.max(np.abs(ref))
+
+
+def test_sharghi_open_loop_dc_behaviour():
+    """Open loop: 1 V held moves the piston at k_q K_v / A (an integrator with slow leakage)."""
+    p = load_params("sharghi2020")
+    assert p["inner_loop"] == 0.0 and p.command_unit == "V"
+    A, B, C, D = linear_state_space("sharghi2020", False)
+    dc = -C @ np.linalg.solve(A, B)
+    k_ce = p["k_c"] + p["C_l"]
+    a2 = 4 * p["beta_e"] * p["A"] ** 2 / p["V_t"]
+    a3 = 4 * p["beta_e"] * k_ce / p["V_t"]
+    a1 = 4 * p["beta_e"] * p["A"] * p["k_q"] / p["V_t"]
+    assert dc[0, 1] == pytest.approx(a1 * p["K_v"] / (a3 * p["k"]), rel=1e-9)  # x per volt at DC
+    assert dc[0, 0] == 0.0  # x_ref is ignored with the loop open
+    assert a2 == pytest.approx(4.2297e6, rel=1e-9)
+
+
+def _write(tmp_path, mutate):
+    raw = json.loads((PARAM_DIR / "benchmark2020.json").read_text())
+    mutate(raw["parameters"])
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps(raw))
+    return path
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda p: p.pop("m"), "missing parameter.*m"),
+    (lambda p: p.update(mass={"value": 1, "unit": "kg"}), "unknown parameter.*mass"),
+    (lambda p: p["A"].update(unit="mm2"), "'A' has unit 'mm2', expected 'm2'"),
+    (lambda p: p["m"].update(value=-3), "'m'.*must be > 0"),
+    (lambda p: p["k"].update(value=-1), "'k'.*must be >= 0"),
+    (lambda p: p["A"].update(value=0), "'A'.*must be > 0"),
+    (lambda p: p["valve_order"].update(value=3), "valve_order"),
+    (lambda p: p["c"].update(value="abc"), "'c' value 'abc' is not a number"),
+])
+def test_bad_parameter_files_are_named(tmp_path, mutate, match):
+    with pytest.raises(InputError, match=match):
+        load_params(_write(tmp_path, mutate))
+
+
+def test_unknown_set_and_bad_json(tmp_path):
+    with pytest.raises(InputError, match="unknown parameter set 'nope'"):
+        load_params("nope")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_params(bad)
+    with pytest.raises(InputError, match="does not exist"):
+        load_params(tmp_path / "missing.json")
+
+
+@pytest.mark.parametrize("name", ["benchmark2020", "sharghi2020", "hifij"])
+def test_every_value_states_its_source(name):
+    raw = json.loads((PARAM_DIR / f"{name}.json").read_text())
+    for key, entry in raw["parameters"].items():
+        assert len(entry.get("source", "")) > 10, key
