@@ -74,7 +74,8 @@ class Master:
                  algorithm: str = "gauss-seidel", *, t0: float = 0.0, rates: Mapping[str, int] | None = None,
                  loops: str = "error", loop_tolerance: float = 1e-12, loop_max_iterations: int = 100,
                  extrapolation: int | Mapping[str, int] | None = None, realtime: float | None = None,
-                 bounds: Mapping[str, tuple[float, float]] | None = None, chunk: int = 2048):
+                 bounds: Mapping[str, tuple[float, float]] | None = None, chunk: int = 2048,
+                 fastpath: bool | str = False):
         self.slaves = dict(slaves)
         self.connections = [tuple(c) for c in connections]
         self.step = step
@@ -88,6 +89,7 @@ class Master:
         self.realtime = realtime
         self.bounds = dict(bounds or {})
         self.chunk = chunk
+        self.fastpath = fastpath
         self._validate()
 
     # -- validation (no slave is set up here) ---------------------------------------------------------------

@@ -1,8 +1,8 @@
 """Built-in slave names for scenarios (``slave = "NAME"``), mapped to ``"module:Class"`` strings imported on use.
 
 `make_slave(kind, name, parameters)` builds one; `resolve(kind)` returns the class. The class is constructed as
-``Class(name, parameters)`` (the `Slave` constructor signature) unless it needs a model file, in which case the
-scenario passes the file as the ``model`` parameter (LS-SVM feed-forward).
+``Class(name=name, parameters=parameters)`` (the `Slave` constructor keywords), or with ``Class.from_scenario(name,
+parameters)`` when the class defines it. A model file is passed as the ``model`` parameter (LS-SVM feed-forward).
 """
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def make_slave(kind: str, name: str, parameters: dict[str, Any] | None = None, w
     try:
         if factory is not None:
             return factory(name, params)
-        return cls(name, params)
+        return cls(name=name, parameters=params)
     except InputError as exc:
         raise InputError(f"{where}{exc}") from None
     except TypeError as exc:

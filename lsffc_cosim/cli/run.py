@@ -1,0 +1,62 @@
+"""`lsffc-cosim run SCENARIO --out DIR`: run a TOML or SSP scenario, streaming DIR/results.csv."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "run", help="run a co-simulation scenario (TOML or .ssp)",
+        description="Run a co-simulation scenario. Writes DIR/results.csv while it runs (flushed in chunks: the "
+                    "rows computed before a component failure or Ctrl-C stay on disk), DIR/summary.json, and with "
+                    "--plot DIR/results.png. Exit 0 ok, 1 the run failed, 2 bad scenario.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="example:\n  lsffc-cosim run examples/pidf_step.toml --out out/pidf --plot")
+    p.add_argument("scenario", type=Path, help="scenario file: .toml or .ssp")
+    p.add_argument("--out", type=Path, required=True, help="output folder (created)")
+    p.add_argument("--plot", action="store_true", help="also write DIR/results.png (recorded variables vs time)")
+    p.add_argument("--stop", type=float, help="override [simulation] stop (s)")
+    p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"], help="override [simulation] algorithm")
+    p.add_argument("--realtime", type=float, metavar="FACTOR",
+                   help="pace against the wall clock (1 = real time); overruns are reported")
+    p.add_argument("--fastpath", action=argparse.BooleanOptionalAction, default=None,
+                   help="use the compiled C stepping loop (every component a native FMI 2 FMU); "
+                        "default: the scenario's [simulation] fastpath")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=run_command)
+
+
+def run_command(args) -> int:
+    from ..cosim.scenario import load_scenario
+    from ..cosim.runner import run_scenario
+
+    scn = load_scenario(args.scenario)
+    if args.stop is not None:
+        scn.stop = args.stop
+    if args.algorithm:
+        scn.algorithm = args.algorithm
+    if args.realtime is not None:
+        scn.options["realtime"] = args.realtime
+    if args.fastpath is not None:
+        scn.options["fastpath"] = args.fastpath
+    summary = run_scenario(scn, args.out, plot=args.plot, progress=not args.quiet)
+    print(summary_text(summary))
+    return 0
+
+
+def summary_text(s: dict) -> str:
+    lines = [f"{s['scenario']}: {s['steps']} steps of {s['step']} s to t = {s['stop']} s ({s['algorithm']}"
+             f"{', fast path' if s.get('fastpath') else ''}) in {s['wall_s']:.3f} s "
+             f"({s['us_per_step']:.2f} us/step, {s['realtime_ratio']:.1f}x real time)"]
+    if "overruns" in s:
+        lines.append(f"real-time pacing x{s['realtime_factor']}: {s['overruns']} overruns, "
+                     f"max lateness {1e3 * s['max_lateness_s']:.3f} ms")
+    lines.append("| variable | min | max | final |")
+    lines.append("|---|---|---|---|")
+    for name, v in s["variables"].items():
+        lines.append(f"| {name} | {v['min']:.6g} | {v['max']:.6g} | {v['final']:.6g} |")
+    lines.append(f"results: {s['results']}")
+    return "\n".join(lines)

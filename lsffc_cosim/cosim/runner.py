@@ -1,0 +1,83 @@
+"""Run a validated `Scenario` into an output folder: results.csv (streamed), summary.json, optional plot."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RunError
+from ..progress import Progress
+from .results import CSVWriter
+from .scenario import Scenario
+
+
+def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progress: bool = True) -> dict:
+    """Run ``scn``; returns the summary dict (also written to ``out_dir/summary.json``)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    master = scn.master()
+    if "fastpath" in scn.options:
+        master.fastpath = scn.options["fastpath"]
+    csv_path = out / "results.csv"
+    bar = Progress(scn.stop - scn.t0, label=f"{scn.path.name}", enabled=progress)
+
+    class _P:
+        def update(self, t):
+            bar.update(t)
+
+    summary = {"scenario": str(scn.path), "step": scn.step, "stop": scn.stop, "algorithm": scn.algorithm,
+               "results": str(csv_path)}
+    try:
+        res = master.run(scn.stop, inputs=scn.inputs(), record=scn.record, writer=CSVWriter(csv_path),
+                         progress=_P())
+    except (RunError, KeyboardInterrupt) as exc:
+        bar.close("failed")
+        summary.update(status="failed" if isinstance(exc, RunError) else "interrupted", error=str(exc),
+                       rows_written=getattr(exc, "rows_written", None))
+        _write_json(out / "summary.json", summary)
+        raise
+    bar.close()
+    st = res.stats
+    summary.update(status="ok", steps=st["steps"], wall_s=st["wall_s"], us_per_step=st["us_per_step"],
+                   realtime_ratio=(scn.stop - scn.t0) / max(st["wall_s"], 1e-12), fastpath=st.get("fastpath", False))
+    for k in ("overruns", "max_lateness_s", "realtime_factor", "loop_iterations_max"):
+        if k in st:
+            summary[k] = st[k]
+    summary["variables"] = {n: {"min": float(np.min(res[n])), "max": float(np.max(res[n])),
+                                "final": float(res[n][-1])} for n in res.names}
+    _write_json(out / "summary.json", summary)
+    if plot:
+        summary["plot"] = str(plot_results(res, out / "results.png", title=scn.path.name))
+        _write_json(out / "summary.json", summary)
+    return summary
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_suffix(path.suffix + ".part")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def plot_results(res, path: Path, title: str = "") -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = max(1, len(res.names))
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n + 0.6), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], res.names):
+        ax.plot(res.time, res[name], lw=1)
+        ax.set_ylabel(name, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    if title:
+        axes[0, 0].set_title(title)
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".part.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
