@@ -118,6 +118,8 @@ def test_actuator_fmu_with_native_pi_equals_the_discrete_loop(fmi):
     kp, ki = 40.0, 400.0  # V/m, V/(m s): PI on e = x_ref - x, u = ki*q + kp*e, q+ = q + h e
     ctrl = DiscreteLinearSlave("ctrl", [[1.0]], [[H, -H]], [[ki]], [[kp, -kp]])
     plant = FMUSlave(path, "plant", parameters={"inner_loop": False})
+    if "cs_exact_zoh" in plant.parameters:  # compare against the RK4 map, the scheme written out below
+        plant = FMUSlave(path, "plant", parameters={"inner_loop": False, "cs_exact_zoh": False})
     n = 600
     xr = 0.01 * np.sin(2 * np.pi * 2 * H * np.arange(n + 1))
     res = Master({"plant": plant, "ctrl": ctrl}, [("plant.x", "ctrl.u1"), ("ctrl.y0", "plant.u_valve")], H).run(

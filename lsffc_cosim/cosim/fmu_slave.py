@@ -306,6 +306,32 @@ class FMUSlave(Slave):
                 return st
         return step
 
+    def bind_sync(self, inputs, outputs, inbuf, outbuf):
+        """``sync(t, h) -> code``: set ``inbuf`` to the inputs, doStep, get the outputs into ``outbuf`` in one
+        call of the compiled helper (``fmu/fastpath/loop.c``); 0 on success, else 8 * which + status (which: 1 set,
+        2 doStep, 3 get). None if the helper cannot be built (the master then makes the three calls)."""
+        from . import fastpath
+
+        try:
+            lib = fastpath.library()
+        except RunError:
+            return None
+        vr_in = (ctypes.c_uint32 * max(1, len(inputs)))(*[self.variables[n].valueReference for n in inputs])
+        vr_out = (ctypes.c_uint32 * max(1, len(outputs)))(*[self.variables[n].valueReference for n in outputs])
+        p = "fmi2" if self.fmi == 2 else "fmi3"
+        names = ("SetReal", "GetReal") if self.fmi == 2 else ("SetFloat64", "GetFloat64")
+        comp = fastpath.Comp(self._c, fastpath.addr(self._f[p + names[0]]), fastpath.addr(self._f[p + names[1]]),
+                             fastpath.addr(self._f[p + "DoStep"]), len(inputs), len(outputs), vr_in, vr_out, 0, 0, 1)
+        sync = fastpath.Sync(comp, ctypes.cast(inbuf, ctypes.POINTER(ctypes.c_double)),
+                             ctypes.cast(outbuf, ctypes.POINTER(ctypes.c_double)))
+        fn = lib.lsffc_sync2 if self.fmi == 2 else lib.lsffc_sync3
+        ref = ctypes.c_void_p(ctypes.addressof(sync))
+        keep = (vr_in, vr_out, sync, inbuf, outbuf)
+
+        def call(t, h, _fn=fn, _ref=ref, _keep=keep):
+            return _fn(_ref, t, h)
+        return call
+
     def _step_raw(self, t, h):
         return self.bind_step()(t, h)
 

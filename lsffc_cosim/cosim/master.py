@@ -33,6 +33,8 @@ Semantics of one macro step k, from t_k to t_{k+1} = t0 + (k+1)*step (inputs are
   the receiver's communication time; compensates multirate holds and Jacobi lags (order 0 = plain hold).
 * ``realtime=factor``: pace the run against the wall clock (1.0 = real time); overruns (a step finishing after
   its deadline) are counted in ``Results.stats``.
+* ``fastpath=True`` (or ``"auto"``: use it when possible): run the same program in a compiled C loop when every
+  component is a native FMI 2.0 FMU (`lsffc_cosim.cosim.fastpath`); identical results.
 * Guards: a NaN/Inf in any exchanged or recorded value, or a value outside ``bounds={"comp.var": (lo, hi)}``,
   stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a native
   slave) raises `RunError` naming component, time and status. In every case the rows up to the failure are in the
@@ -260,8 +262,17 @@ class Master:
         rec = self._record_list(record, ext)
         if isinstance(writer, (str, Path)):
             writer = CSVWriter(writer)
+        use_fast = False
+        if self.fastpath:
+            from . import fastpath
+
+            why = fastpath.unsupported(self)
+            if why is None:
+                use_fast = True
+            elif self.fastpath != "auto":
+                raise InputError(f"fast path not possible: {why}")
         started: list[Slave] = []
-        stats: dict[str, Any] = {"steps": n}
+        stats: dict[str, Any] = {"steps": n, "fastpath": use_fast}
         try:
             for name, s in self.slaves.items():
                 try:
@@ -275,7 +286,12 @@ class Master:
                     raise RunError(f"component {name!r}: setup failed: {exc}") from exc
                 finally:
                     started.append(s)
-            plan = _Plan(self, ext, rec, n)
+            if use_fast:
+                from .fastpath import FastPlan
+
+                plan = FastPlan(self, ext, rec, n)
+            else:
+                plan = _Plan(self, ext, rec, n)
             self.loop_source_ = plan.source
             if writer is not None:
                 writer.begin(rec)
@@ -283,10 +299,6 @@ class Master:
             stats.update(plan.execute(data, writer, progress))
             results = Results(t0 + h * np.arange(n + 1), rec, data, stats)
             return results
-        except BaseException as exc:
-            if isinstance(exc, RunError) and getattr(exc, "partial", None) is not None:
-                pass
-            raise
         finally:
             if writer is not None:
                 try:
@@ -371,17 +383,22 @@ class Master:
         return names
 
 
-class _Plan:
-    """Buffers, generated loop source and the execution of one run."""
+class Program:
+    """The abstract loop of one run, shared by the Python generator and the compiled fast path.
 
-    def __init__(self, m: Master, ext: dict, rec: list[str], n: int):
-        self.m, self.n = m, n
-        h = m.step
+    Per macro step k: ``A`` (inputs at t_k), the recording of ``rec`` at t_k, ``B`` (steps), ``C`` (outputs at
+    t_{k+1}). Ops are tuples ``(guard, op, comp, payload)``; guard ``0`` always, ``("at", r)`` when k % r == 0,
+    ``("end", r)`` when (k+1) % r == 0 or k+1 == n. ``op``: ``"set"`` (payload ``(input index, source)``, source
+    ``("ext", j)``, ``("out", comp, output index)`` or ``("ex", j)`` for an extrapolator), ``"push"``,
+    ``"pull"``, ``"step"`` (payload: rate), ``"loop"`` (payload: block). Recorded sources are ``("in", comp, i)``
+    or ``("out", comp, i)``."""
+
+    def __init__(self, m: Master, ext: dict, rec: list[str]):
         comps = list(m.slaves)
         self.comps = comps
         jacobi = m.algorithm == "jacobi"
         rate = {c: m.rates.get(c, 1) for c in comps}
-        # what the master sets and reads on each component
+        self.rate = rate
         ins = {c: [] for c in comps}
         outs = {c: [] for c in comps}
         for (dc, dv) in list(m.driven) + list(ext):
@@ -393,132 +410,206 @@ class _Plan:
         for r in rec:
             c, v = split_name(r)
             if (c, v) in ext or (c, v) in m.driven:
-                rec_src.append(("in", c, v))
+                rec_src.append(("in", c, ins[c].index(v)))
             else:
                 if v not in outs[c]:
                     outs[c].append(v)
-                rec_src.append(("out", c, v))
+                rec_src.append(("out", c, outs[c].index(v)))
         for r in m.bounds:
             c, v = split_name(r)
             if (c, v) not in ext and (c, v) not in m.driven and v not in outs[c]:
                 outs[c].append(v)
-        ns: dict[str, Any] = {"t0": m.t0, "h": h, "n": n, "_fault": self._fault, "_status": self._status,
-                              "_diverged": self._diverged}
-        self.ns = ns
+        self.ins, self.outs, self.rec = ins, outs, rec_src
+        self.ext_keys = list(ext)
+        self.extrapolated: list[tuple] = []  # (input key, source comp, output index, order, lagged)
+
+        def source(c, v):
+            if (c, v) in ext:
+                return ("ext", self.ext_keys.index((c, v)))
+            sc, sv = m.driven[(c, v)]
+            if (c, v) in m._extrap:
+                self.extrapolated.append(((c, v), sc, outs[sc].index(sv), m._extrap[(c, v)],
+                                          bool(m._feeds(sc, sv)) and jacobi))
+                return ("ex", len(self.extrapolated) - 1)
+            return ("out", sc, outs[sc].index(sv))
+
+        def g(c, kind="at"):
+            return 0 if rate[c] == 1 else (kind, rate[c])
+
+        A: list[tuple] = []
+        if jacobi:
+            for c in comps:
+                if ins[c]:
+                    A += [(g(c), "set", c, (ins[c].index(v), source(c, v))) for v in ins[c]]
+                    A.append((g(c), "push", c, None))
+        else:
+            rec_ft = [(c, outs[c][i]) for kind, c, i in rec_src if kind == "out"] + [split_name(r) for r in m.bounds]
+            for block in m._graph_order(self.ext_keys, rec_ft):
+                if len(block) > 1:
+                    A.append((0, "loop", None, [(kind, c, v) for kind, c, v in block]))
+                    continue
+                kind, c, v = block[0]
+                if kind == "in":
+                    A += [(g(c), "set", c, (ins[c].index(v), source(c, v))), (g(c), "push", c, None)]
+                else:
+                    A.append((g(c), "pull", c, None))
+            A = _merge_pushes(A)
+        self.A = A
+        self.B = [(g(c), "step", c, rate[c]) for c in comps]
+        self.C = []
+        for c in comps:
+            if not outs[c]:
+                continue
+            if not jacobi and rate[c] == 1 and all(m._feeds(c, v) for v in outs[c]):
+                continue  # every output it publishes depends on its inputs: read again at t_{k+1} in A
+            self.C.append((g(c, "end"), "pull", c, None))
+        self._fuse()
+        self.bounds = []
+        for ref, (lo, hi) in m.bounds.items():
+            c, v = split_name(ref)
+            if (c, v) in ext or (c, v) in m.driven:
+                self.bounds.append((ref, ("in", c, ins[c].index(v)), lo, hi))
+            else:
+                self.bounds.append((ref, ("out", c, outs[c].index(v)), lo, hi))
+
+
+    def _fuse(self) -> None:
+        """A component whose outputs nobody reads while its inputs are resolved (no pull of it in A, not in a
+        loop) gets its set call moved next to its step: ``("sync", c)`` = set inputs, step, get outputs (one
+        FFI call for an FMU). Same values, same order of effects on every component."""
+        in_loop = {c for op in self.A if op[1] == "loop" for _, c, _ in op[3]}
+        pulled_in_a = {op[2] for op in self.A if op[1] == "pull"}
+        fuse = {c for c in self.comps if self.rate[c] == 1 and c not in in_loop and c not in pulled_in_a}
+        self.A = [op for op in self.A if not (op[1] == "push" and op[2] in fuse)]
+        self.B = [(0, "sync", c, 1) if c in fuse else op for op, c in zip(self.B, self.comps)]
+        self.C = [op for op in self.C if op[2] not in fuse]
+        self.fused = fuse
+
+
+def _merge_pushes(ops: list[tuple]) -> list[tuple]:
+    """A push followed only by more sets of the same component (same guard) is dropped: those inputs then go
+    in one set call."""
+    out: list[tuple] = []
+    for op in ops:
+        if op[1] == "set" and out:
+            j = len(out) - 1
+            while j >= 0 and out[j][1] == "set" and out[j][2] == op[2]:
+                j -= 1
+            if j >= 0 and out[j][1] == "push" and out[j][2] == op[2] and out[j][0] == op[0]:
+                out.pop(j)
+        out.append(op)
+    return out
+
+
+class _Plan:
+    """Python execution of a `Program`: buffers, the generated loop source, chunked recording."""
+
+    def __init__(self, m: Master, ext: dict, rec: list[str], n: int):
+        self.m, self.n = m, n
+        prog = Program(m, ext, rec)
+        self.prog = prog
+        comps = prog.comps
+        self.comps = comps
         cid = {c: i for i, c in enumerate(comps)}
         self.cid = cid
+        ns: dict[str, Any] = {"t0": m.t0, "h": m.step, "n": n, "_fault": self._fault, "_status": self._status,
+                              "_diverged": self._diverged, "_sync_status": self._sync_status}
+        self.ns = ns
         self.bufs = {}
         for c in comps:
             s = m.slaves[c]
+            ins, outs = prog.ins[c], prog.outs[c]
             if hasattr(s, "bind_buffers"):
-                ib, push, ob, pull = s.bind_buffers(ins[c], outs[c])
+                ib, push, ob, pull = s.bind_buffers(ins, outs)
             else:
-                ib, push, ob, pull = _native_buffers(s, ins[c], outs[c])
+                ib, push, ob, pull = _native_buffers(s, ins, outs)
             i = cid[c]
             ns[f"ib{i}"], ns[f"push{i}"], ns[f"ob{i}"], ns[f"pull{i}"] = ib, push, ob, pull
             if hasattr(s, "bind_step"):
                 ns[f"step{i}"], fmu_status = s.bind_step(), True
             else:
                 ns[f"step{i}"], fmu_status = s.step, False
-            self.bufs[c] = (ins[c], outs[c], fmu_status)
+            self.bufs[c] = (ins, outs, fmu_status)
+            if c in prog.fused and hasattr(s, "bind_sync"):
+                sync = s.bind_sync(ins, outs, ib, ob)
+                if sync is not None:
+                    ns[f"sync{i}"] = sync
             pull()  # initial outputs (valid at t0 for state outputs)
-        ext_keys = list(ext)
-        for j, key in enumerate(ext_keys):
+        for j, key in enumerate(prog.ext_keys):
             ns[f"X{j}"] = ext[key]
+        for j, (key, sc, oi, order, lagged) in enumerate(prog.extrapolated):
+            ns[f"EX{j}"] = _Extrapolator(order, ns[f"ob{cid[sc]}"], oi, prog.rate[sc], lagged, m.t0, m.step)
 
-        def src_expr(c, v):
-            """Expression giving the current value feeding input (c, v)."""
-            if (c, v) in ext:
-                return f"X{ext_keys.index((c, v))}[k]"
-            sc, sv = m.driven[(c, v)]
-            if (c, v) in m._extrap:
-                j = len([k for k in ns if k.startswith("EX")])
-                ns[f"EX{j}"] = _Extrapolator(m._extrap[(c, v)], ns[f"ob{cid[sc]}"], outs[sc].index(sv),
-                                             rate[sc], bool(m._feeds(sc, sv)) and jacobi, m.t0, h)
-                return f"EX{j}(k, t)"
-            return f"ob{cid[sc]}[{outs[sc].index(sv)}]"
+        def src_expr(src):
+            if src[0] == "ext":
+                return f"X{src[1]}[k]"
+            if src[0] == "ex":
+                return f"EX{src[1]}(k, t)"
+            return f"ob{cid[src[1]]}[{src[2]}]"
 
-        def push_lines(c, names=None):
-            i = cid[c]
-            names = ins[c] if names is None else names
-            lines = [f"ib{i}[{ins[c].index(v)}] = {src_expr(c, v)}" for v in names]
-            if not lines:
-                return []
-            return lines + [f"push{i}()"]
+        def guarded(guard, lines):
+            if guard == 0:
+                return lines
+            kind, r = guard
+            cond = f"k % {r} == 0" if kind == "at" else f"(k + 1) % {r} == 0 or k + 1 == n"
+            return [f"if {cond}:"] + ["    " + x for x in lines]
 
-        def guard(c, lines, indent):
-            r = rate[c]
-            if r == 1:
-                return [indent + x for x in lines]
-            return [indent + f"if k % {r} == 0:"] + [indent + "    " + x for x in lines]
-
-        # phase A: inputs at t_k
-        A: list[str] = []
         self.loop_blocks = []
-        if jacobi:
-            for c in comps:
-                A += guard(c, push_lines(c), "")
-        else:
-            rec_ft = [(c, v) for kind, c, v in rec_src if kind == "out"] + \
-                     [split_name(r) for r in m.bounds]
-            for block in m._graph_order(ext_keys, rec_ft):
-                if len(block) > 1:
+
+        def lines_of(ops):
+            out = []
+            for guard, op, c, payload in ops:
+                if op == "loop":
                     j = len(self.loop_blocks)
-                    lb = _LoopBlock(self, block, ins, outs, src_expr)
+                    lb = _LoopBlock(self, payload, src_expr)
                     self.loop_blocks.append(lb)
                     ns[f"LB{j}"] = lb
-                    A.append(f"LB{j}(k, t)")
+                    out.append(f"LB{j}(k, t)")
                     continue
-                kind, c, v = block[0]
-                if kind == "in":
-                    A += guard(c, [f"ib{cid[c]}[{ins[c].index(v)}] = {src_expr(c, v)}", f"push{cid[c]}()"], "")
-                else:
-                    A += guard(c, [f"pull{cid[c]}()"], "")
-            A = _merge_pushes(A)
-        # recording at t_k
-        rec_exprs = []
-        for kind, c, v in rec_src:
-            if kind == "in":
-                rec_exprs.append(f"ib{cid[c]}[{ins[c].index(v)}]")
-            else:
-                rec_exprs.append(f"ob{cid[c]}[{outs[c].index(v)}]")
+                i = cid[c]
+                if op == "set":
+                    body = [f"ib{i}[{payload[0]}] = {src_expr(payload[1])}"]
+                elif op == "push":
+                    body = [f"push{i}()"]
+                elif op == "pull":
+                    body = [f"pull{i}()"]
+                elif op == "sync":
+                    if f"sync{i}" in ns:
+                        body = [f"st = sync{i}(t, h)", f"if st: _sync_status({i}, t, st)"]
+                    else:
+                        body = [f"push{i}()"] if prog.ins[c] else []
+                        if self.bufs[c][2]:
+                            body += [f"st = step{i}(t, h)", f"if st > 1: _status({i}, t, st)"]
+                        else:
+                            body += [f"try: step{i}(t, h)", f"except Exception as e: _fault({i}, t, e)"]
+                        body += [f"pull{i}()"] if prog.outs[c] else []
+                else:  # step
+                    r = payload
+                    hh = "h" if r == 1 else f"(h * {r} if k + {r} <= n else h * (n - k))"
+                    call = f"step{i}(t, {hh})"
+                    if self.bufs[c][2]:
+                        body = [f"st = {call}", f"if st > 1: _status({i}, t, st)"]
+                    else:
+                        body = [f"try: {call}", f"except Exception as e: _fault({i}, t, e)"]
+                out += guarded(guard, body)
+            return out
+
+        def rec_expr(src):
+            kind, c, i = src
+            return f"ib{cid[c]}[{i}]" if kind == "in" else f"ob{cid[c]}[{i}]"
+
+        A = lines_of(prog.A)
+        rec_exprs = [rec_expr(x) for x in prog.rec]
         R = [f"rec(({', '.join(rec_exprs)}{',' if len(rec_exprs) == 1 else ''}))"]
-        # phase B: steps
-        B: list[str] = []
-        for c in comps:
-            i, r = cid[c], rate[c]
-            hh = "h" if r == 1 else f"(h * {r} if k + {r} <= n else h * (n - k))"
-            call = f"step{i}(t, {hh})"
-            if self.bufs[c][2]:
-                body = [f"st = {call}", f"if st > 1: _status({i}, t, st)"]
-            else:
-                body = [f"try: {call}", f"except Exception as e: _fault({i}, t, e)"]
-            B += guard(c, body, "")
-        # phase C: outputs at t_{k+1}
-        C: list[str] = []
-        for c in comps:
-            i, r = cid[c], rate[c]
-            if not outs[c]:
-                continue
-            if not jacobi and r == 1 and all(m._feeds(c, v) for v in outs[c]):
-                continue  # every output it publishes depends on its inputs: read again at t_{k+1} in phase A
-            if r == 1:
-                C.append(f"pull{i}()")
-            else:
-                C += [f"if (k + 1) % {r} == 0 or k + 1 == n:", f"    pull{i}()"]
-        # guards: NaN/Inf anywhere in what is exchanged, explicit bounds
+        B = lines_of(prog.B)
+        C = lines_of(prog.C)
         G: list[str] = []
-        vals = [f"ob{cid[c]}[{j}]" for c in comps for j in range(len(outs[c]))]
+        vals = [f"ob{cid[c]}[{j}]" for c in comps for j in range(len(prog.outs[c]))]
         if vals:
             G.append(f"_s = {' + '.join(vals)}")
             G.append("if _s - _s != 0.0: _diverged(k + 1, None)")
-        for j, (ref, (lo, hi)) in enumerate(m.bounds.items()):
-            c, v = split_name(ref)
-            if (c, v) in ext or (c, v) in m.driven:
-                expr = f"ib{cid[c]}[{ins[c].index(v)}]"
-            else:
-                expr = f"ob{cid[c]}[{outs[c].index(v)}]"
-            G.append(f"if not ({lo!r} <= {expr} <= {hi!r}): _diverged(k + 1, {ref!r})")
+        for ref, src, lo, hi in prog.bounds:
+            G.append(f"if not ({lo!r} <= {rec_expr(src)} <= {hi!r}): _diverged(k + 1, {ref!r})")
         P = []
         if m.realtime:
             ns["_pace"] = self._pace
@@ -529,10 +620,8 @@ class _Plan:
         src += ["", "def _final(k, rec):", "    t = t0 + k * h"]
         src += ["    " + x for x in A + R]
         self.source = "\n".join(src) + "\n"
-        self.rec_src = rec_src
         exec(compile(self.source, "<lsffc_cosim master loop>", "exec"), ns)
         self._loop, self._final = ns["_loop"], ns["_final"]
-        self.k = 0
 
     # failures -----------------------------------------------------------------------------------------------
     def _status(self, i, t, st):
@@ -543,6 +632,19 @@ class _Plan:
             s.mark_fatal()
         fmi = getattr(s, "fmi", 2)
         raise RunError(f"component {c!r} failed at t={t:.9g} s: fmi{fmi}DoStep returned "
+                       f"{status_name(fmi, st)} ({st})")
+
+    def _sync_status(self, i, t, code):
+        s = self.m.slaves[self.comps[i]]
+        fmi = getattr(s, "fmi", 2)
+        which, st = divmod(code, 8)
+        if which == 2:
+            self._status(i, t, st)
+        if st == 4 and hasattr(s, "mark_fatal"):
+            s.mark_fatal()
+        from .fmu_slave import status_name
+        fn = {1: "SetReal" if fmi == 2 else "SetFloat64", 3: "GetReal" if fmi == 2 else "GetFloat64"}[which]
+        raise RunError(f"component {self.comps[i]!r} failed at t={t:.9g} s: fmi{fmi}{fn} returned "
                        f"{status_name(fmi, st)} ({st})")
 
     def _fault(self, i, t, e):
@@ -631,27 +733,6 @@ class _Plan:
         return stats
 
 
-def _merge_pushes(lines: list[str]) -> list[str]:
-    """Drop a ``pushN()`` that is immediately followed (after more ``ibN[..] =`` lines) by another ``pushN()``:
-    consecutive inputs of one component become one set call."""
-    out: list[str] = []
-    for x in lines:
-        if out and x.startswith("ib") and not x.startswith("if"):
-            i = x[2: x.index("[")]
-            # look back over the trailing lines of this component
-            j = len(out) - 1
-            while j >= 0 and out[j].startswith(f"ib{i}["):
-                j -= 1
-            if j >= 0 and out[j] == f"push{i}()" and all(o.startswith(f"ib{i}[") for o in out[j + 1:]):
-                out.pop(j)
-        out.append(x)
-    return out
-
-
-class _NativeBuf(list):
-    pass
-
-
 def _native_buffers(s: Slave, ins, outs):
     set_inputs, get_outputs = s.bind(ins, outs) if hasattr(s, "bind") else (
         (lambda vals: s.set(ins, vals)), (lambda: s.get(outs)))
@@ -709,29 +790,30 @@ class _Extrapolator:
 class _LoopBlock:
     """One algebraic loop, resolved at t_k by fixed-point sweeps with state rollback before each sweep."""
 
-    def __init__(self, plan: _Plan, block, ins, outs, src_expr):
-        m = plan.m
-        self.m, self.plan = m, plan
+    def __init__(self, plan: _Plan, block, src_expr):
+        m, prog = plan.m, plan.prog
+        self.m = m
         self.comps = []
         for _, c, _ in block:
             if c not in self.comps:
                 self.comps.append(c)
-        ns = plan.ns
         lines = []
         for c in self.comps:
             i = plan.cid[c]
             names = [v for kind, cc, v in block if kind == "in" and cc == c]
             for v in names:
-                lines.append(f"ib{i}[{ins[c].index(v)}] = {src_expr(c, v)}")
+                key = (c, v)
+                sc, sv = m.driven[key]
+                lines.append(f"ib{i}[{prog.ins[c].index(v)}] = ob{plan.cid[sc]}[{prog.outs[sc].index(sv)}]")
             if names:
                 lines.append(f"push{i}()")
             if any(kind == "out" and cc == c for kind, cc, _ in block):
                 lines.append(f"pull{i}()")
-        outs_vals = [f"ob{plan.cid[c]}[{outs[c].index(v)}]" for kind, c, v in block if kind == "out"]
+        outs_vals = [f"ob{plan.cid[c]}[{prog.outs[c].index(v)}]" for kind, c, v in block if kind == "out"]
         src = "def _sweep(k, t):\n" + "".join(f"    {x}\n" for x in lines)
         src += f"    return ({', '.join(outs_vals)},)\n"
-        exec(compile(src, "<lsffc_cosim loop sweep>", "exec"), ns)
-        self.sweep = ns["_sweep"]
+        exec(compile(src, "<lsffc_cosim loop sweep>", "exec"), plan.ns)
+        self.sweep = plan.ns["_sweep"]
         self.source = src
         self.rollback = all(_can_state(m.slaves[c]) for c in self.comps)
         self.max_iter, self.total, self.calls = 0, 0, 0
