@@ -40,6 +40,14 @@ typedef struct Comp {
     casadi_int iw[SZ_IW + 1];
     casadi_real w[SZ_W + 1];
     double xa[NX + 1], xb[NX + 1];
+#if HAS_ZOH
+    /* exact ZOH map for the step size zoh_h and parameters zoh_p (recomputed when either changes) */
+    int zoh_ready;
+    double zoh_h, zoh_p[NP > 0 ? NP : 1];
+    double phi[NX * NX + 1], gam[NX * NU + 1];
+    double za[(NX + NU) * (NX + NU)], zb[(NX + NU) * (NX + NU)], zc[(NX + NU) * (NX + NU)];
+    double zd[(NX + NU) * (NX + NU)];
+#endif
     char *name;
     int is_me, logging_on;
     void *env;
@@ -189,6 +197,114 @@ static int core_get_bool(Comp *c, unsigned vr, int *v, const char *fn) {
     return 1;
 }
 
+#if HAS_ZOH
+/* C = A B for n x n column-major matrices */
+static void mat_mul(int n, const double *A, const double *B, double *C) {
+    int i, j, k;
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            double acc = 0.0;
+            for (k = 0; k < n; k++) acc += A[i + n * k] * B[k + n * j];
+            C[i + n * j] = acc;
+        }
+}
+
+/* [Phi Gamma] = expm([[A h, B h], [0, 0]]) by scaling and squaring of a Taylor series (1-norm <= 1/2 after
+ * scaling, terms until they fall below 1e-18 of the sum: error at the level of double rounding). */
+static void core_zoh_prepare(Comp *c, double h) {
+    enum { N = NX + NU };
+    double *M = c->za, *E = c->zb, *T = c->zc, *W = c->zd;
+    double A[NX * NX + 1], B[NX * NU + 1], zero[NX + NU + 1], dsc[NX + NU], norm = 0.0, scale;
+    int i, j, k, s = 0, done;
+    if (c->zoh_ready && c->zoh_h == h && memcmp(c->zoh_p, c->p, sizeof c->zoh_p) == 0) return;
+    memset(zero, 0, sizeof zero);
+    c->arg[0] = zero; c->arg[1] = zero; c->arg[2] = c->p;
+    c->res[0] = A; c->res[1] = B;
+    m_lin(c->arg, c->res, c->iw, c->w, 0);
+    memset(M, 0, sizeof(double) * N * N);
+    for (j = 0; j < NX; j++)
+        for (i = 0; i < NX; i++) M[i + N * j] = A[i + NX * j] * h;
+    for (j = 0; j < NU; j++)
+        for (i = 0; i < NX; i++) M[i + N * (NX + j)] = B[i + NX * j] * h;
+    /* balance with exact powers of two (the plant mixes 1e-5 and 1e9 entries): M <- D^-1 M D */
+    for (i = 0; i < N; i++) dsc[i] = 1.0;
+    for (k = 0, done = 0; k < 50 && !done; k++) {
+        done = 1;
+        for (i = 0; i < N; i++) {
+            double cn = 0.0, rn = 0.0, f = 1.0, g, tot;
+            for (j = 0; j < N; j++)
+                if (j != i) { cn += fabs(M[j + N * i]); rn += fabs(M[i + N * j]); }
+            if (cn == 0.0 || rn == 0.0) continue;
+            tot = cn + rn;
+            g = rn / 2;
+            while (cn < g) { f *= 2; cn *= 4; }
+            g = rn * 2;
+            while (cn >= g) { f /= 2; cn /= 4; }
+            if ((cn + rn) / f < 0.95 * tot) {
+                done = 0;
+                dsc[i] *= f;
+                for (j = 0; j < N; j++) { M[i + N * j] /= f; M[j + N * i] *= f; }
+            }
+        }
+    }
+    for (j = 0; j < N; j++) {
+        double col = 0.0;
+        for (i = 0; i < N; i++) col += fabs(M[i + N * j]);
+        if (col > norm) norm = col;
+    }
+    while (norm > 0.5 && s < 1000) { norm /= 2; s++; }
+    scale = ldexp(1.0, -s);
+    for (i = 0; i < N * N; i++) M[i] *= scale;
+    memset(E, 0, sizeof(double) * N * N);
+    for (i = 0; i < N; i++) E[i + N * i] = 1.0;
+    memcpy(T, E, sizeof(double) * N * N);
+    for (k = 1; k <= 30; k++) {
+        double tn = 0.0;
+        mat_mul(N, T, M, W);
+        for (i = 0; i < N * N; i++) {
+            T[i] = W[i] / k;
+            E[i] += T[i];
+            tn += fabs(T[i]);
+        }
+        if (tn < 1e-18) break;
+    }
+    for (k = 0; k < s; k++) {
+        mat_mul(N, E, E, W);
+        memcpy(E, W, sizeof(double) * N * N);
+    }
+    for (j = 0; j < NX; j++)
+        for (i = 0; i < NX; i++) c->phi[i + NX * j] = dsc[i] * E[i + N * j] / dsc[j];
+    for (j = 0; j < NU; j++)
+        for (i = 0; i < NX; i++) c->gam[i + NX * j] = dsc[i] * E[i + N * (NX + j)] / dsc[NX + j];
+    c->zoh_h = h;
+    memcpy(c->zoh_p, c->p, sizeof c->zoh_p);
+    c->zoh_ready = 1;
+}
+
+static double core_guard(Comp *c, const double *x) {
+    double g = 0.0;
+    c->arg[0] = x; c->arg[1] = c->s.r + OFF_U; c->arg[2] = c->p;
+    c->res[0] = &g;
+    m_guard(c->arg, c->res, c->iw, c->w, 0);
+    return g;
+}
+
+/* exact ZOH step if valid at both ends; returns 0 (state untouched) when the caller must use RK4 instead */
+static int core_zoh_step(Comp *c, double h) {
+    int i, j;
+    const double *x = c->s.r + OFF_X, *u = c->s.r + OFF_U;
+    if (!c->s.b[IDX_ZOH] || core_guard(c, x) < 0.0) return 0;
+    core_zoh_prepare(c, h);
+    for (i = 0; i < NX; i++) {
+        double acc = 0.0;
+        for (j = 0; j < NX; j++) acc += c->phi[i + NX * j] * x[j];
+        for (j = 0; j < NU; j++) acc += c->gam[i + NX * j] * u[j];
+        c->xa[i] = acc;
+    }
+    return core_guard(c, c->xa) >= 0.0;
+}
+#endif
+
 static int core_do_step(Comp *c, double t, double h) {
     int k, n = 1;
     double hs = h;
@@ -198,6 +314,9 @@ static int core_do_step(Comp *c, double t, double h) {
         return core_fail(c);
     }
     core_params(c);
+#if HAS_ZOH
+    if (core_zoh_step(c, h)) goto done;
+#endif
 #if IS_CONTINUOUS
     {
         double hmax = c->s.r[IDX_HMAX];
@@ -215,6 +334,9 @@ static int core_do_step(Comp *c, double t, double h) {
         core_eval(c, m_step, c->xa, c->s.r + OFF_U, hs, c->xb);
         memcpy(c->xa, c->xb, NX * sizeof(double));
     }
+#if HAS_ZOH
+done:
+#endif
     for (k = 0; k < NX; k++) {
         if (!isfinite(c->xa[k])) {
             core_log(c, 1, "doStep at t = %g: state '%s' became non-finite; state kept at t", t, real_names[OFF_X + k]);

@@ -23,7 +23,7 @@ def pi_spec(**kw):
         model_exchange=False, **kw)
 
 
-def oscillator_spec():
+def oscillator_spec(exact_zoh=False):
     x, u, p = ca.SX.sym("x", 2), ca.SX.sym("f"), ca.SX.sym("p", 3)
     m, c, k = p[0], p[1], p[2]
     ode = ca.Function("ode", [x, u, p], [ca.vertcat(x[1], (u - c * x[1] - k * x[0]) / m)])
@@ -32,7 +32,7 @@ def oscillator_spec():
         name="osc_test", states=[Var("state_q", 0.0, "m"), Var("state_v", 0.0, "m/s")],
         inputs=[Var("f", 0.0, "N")], outputs=[Var("q", 0.0, "m"), Var("r", 0.0, "N")],
         parameters=[Var("m", 2.0, "kg", min=0.0, min_exclusive=True), Var("c", 3.0, "N.s/m", min=0.0),
-                    Var("k", 400.0, "N/m", min=0.0)], output=out, ode=ode, cs_step_max=1e-4)
+                    Var("k", 400.0, "N/m", min=0.0)], output=out, ode=ode, cs_step_max=1e-4, exact_zoh=exact_zoh)
 
 
 def pi_reference(e, h, kp=2.0, ki=95.0):
@@ -47,6 +47,7 @@ def pi_reference(e, h, kp=2.0, ki=95.0):
 def test_exported_fmus_validate(fmi):
     assert validate_fmu(str(export_fmu(pi_spec(), fmi=fmi))) == []
     assert validate_fmu(str(export_fmu(oscillator_spec(), fmi=fmi))) == []
+    assert validate_fmu(str(export_fmu(oscillator_spec(exact_zoh=True), fmi=fmi))) == []
 
 
 def test_discrete_pi_in_c_host_and_fmpy():
@@ -76,8 +77,9 @@ def test_parameter_bounds_and_bad_inputs_in_c_host():
         run_fmu(fmu, {"nope": np.zeros(3)}, ["u"])
 
 
-def test_continuous_model_matches_exact_zoh():
-    fmu = export_fmu(oscillator_spec())
+@pytest.mark.parametrize("exact", [False, True], ids=["rk4", "expm"])
+def test_continuous_model_matches_exact_zoh(exact):
+    fmu = export_fmu(oscillator_spec(exact))
     h, n = 1e-3, 500
     f = np.where(np.arange(n) < 250, 1.0, -0.5)
     res = run_fmu(fmu, {"f": f}, ["q", "r"], h=h)
@@ -88,7 +90,10 @@ def test_continuous_model_matches_exact_zoh():
     for fk in f:
         x = M[:2, :2] @ x + M[:2, 2] * fk
         q.append(x[0])
-    assert np.max(np.abs(res["q"] - q)) < 1e-6 * np.max(np.abs(q))
+    assert np.max(np.abs(res["q"] - q)) < (1e-12 if exact else 1e-6) * np.max(np.abs(q))
+    # a parameter change between runs must rebuild the in-FMU exponential
+    res2 = run_fmu(fmu, {"f": f}, ["q"], h=h, parameters={"k": 100.0})
+    assert np.max(np.abs(res2["q"] - res["q"])) > 1e-3
     assert np.allclose(res["r"], 400 * res["q"] + f, atol=1e-12)
 
 

@@ -51,13 +51,15 @@ def test_fmi3_validates(variant):
 
 @pytest.mark.parametrize("h", [1e-3, 1 / 4096])
 @pytest.mark.parametrize("signal", ["step", "chirp"])
-def test_cs_matches_exact_zoh(fmu, h, signal):
+@pytest.mark.parametrize("exact", [True, False], ids=["expm", "rk4"])
+def test_cs_matches_exact_zoh(fmu, h, signal, exact):
+    """Both one-step maps of the linear FMU: the in-FMU matrix exponential and the RK4 substeps."""
     name, _, md, unzip = fmu
     inner = name != "sharghi2020"
     col, amp = (0, 0.01) if inner else (1, 1.0)
     t = np.arange(0.0, 1.0, h)
     u = amp * (np.ones_like(t) if signal == "step" else np.sin(2 * np.pi * (0.1 * t + (20 - 0.1) / 2 * t**2)))
-    s, vr = _slave(md, unzip)
+    s, vr = _slave(md, unzip, cs_exact_zoh=exact)
     inp = vr[["x_ref", "u_valve"][col]]
     outs = [vr[n] for n in ("x", "xdot", "force", "p_load", "spool")]
     y = np.empty((len(t), 5))

@@ -59,6 +59,17 @@ def test_nonlinear_spool_saturation_and_end_stop():
     assert rl["x"][-1] > 0.5  # the linear model has neither stops nor orifice limits
 
 
+def test_linear_variant_with_active_saturation_falls_back_to_rk4():
+    """u_sat = 2 mm of command: the exact map is valid only off saturation; result = pure RK4 run."""
+    fmu = build_actuator_fmu("benchmark2020")
+    u = {"x_ref": np.full(1500, 0.01)}
+    mixed = run_fmu(fmu, u, ["x"], h=1e-3, parameters={"u_sat": 0.002})["x"]
+    rk4 = run_fmu(fmu, u, ["x"], h=1e-3, parameters={"u_sat": 0.002, "cs_exact_zoh": False})["x"]
+    free = run_fmu(fmu, u, ["x"], h=1e-3)["x"]
+    assert np.max(np.abs(mixed - rk4)) < 1e-6 * np.max(np.abs(rk4))
+    assert np.argmax(free > 0.009) < np.argmax(rk4 > 0.009)  # saturation slows the rise
+
+
 def test_first_order_valve_option(tmp_path):
     raw = json.loads((PARAM_DIR / "benchmark2020.json").read_text())
     raw["name"] = "bm_valve1"

@@ -51,6 +51,14 @@ def rk4_step(ode: ca.Function) -> ca.Function:
     return ca.Function("m_step", [x, u, p, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
 
 
+def linearisation(ode: ca.Function) -> ca.Function:
+    """``m_lin(x, u, p) -> (A, B)``, dense (column-major in C), the Jacobians the exact ZOH map uses."""
+    f = ode.expand() if ode.is_a("MXFunction") else ode
+    x, u, p = (ca.SX.sym(n, f.numel_in(k)) for k, n in enumerate("xup"))
+    xdot = f(x, u, p)
+    return ca.Function("m_lin", [x, u, p], [ca.densify(ca.jacobian(xdot, x)), ca.densify(ca.jacobian(xdot, u))])
+
+
 def _rename(f: ca.Function, name: str) -> ca.Function:
     f = f.expand() if f.is_a("MXFunction") else f
     args = [ca.SX.sym(f"a{k}", f.sparsity_in(k)) for k in range(f.n_in())]
@@ -62,7 +70,14 @@ def generate_c(spec: ModelSpec, directory: Path) -> tuple[Path, dict[str, int]]:
     funcs = [_rename(spec.output, "m_out")]
     if spec.continuous:
         funcs += [_rename(spec.ode, "m_ode"), rk4_step(spec.ode)]
-    else:
+    if spec.exact_zoh:
+        funcs.append(linearisation(spec.ode))
+        guard = spec.zoh_guard
+        if guard is None:
+            x, u, p = (ca.SX.sym(n, spec.ode.numel_in(k)) for k, n in enumerate("xup"))
+            guard = ca.Function("g", [x, u, p], [ca.DM(1.0)])
+        funcs.append(_rename(guard, "m_guard"))
+    if not spec.continuous:
         funcs += [_rename(spec.update, "m_step")]
     cg = ca.CodeGenerator("model_gen.c", {"with_header": False, "with_export": False, "verbose": False})
     for f in funcs:
@@ -94,7 +109,8 @@ def make_config(layout: Layout, guid: str, sizes: dict[str, int]) -> str:
              f"#define IS_CONTINUOUS {int(spec.continuous)}\n",
              f"#define HAS_ME {int(spec.continuous and spec.model_exchange)}\n",
              f"#define OFF_U {o['u']}\n#define OFF_Y {o['y']}\n#define OFF_X {o['x']}\n#define OFF_DX {o['dx']}\n",
-             f"#define IDX_HMAX {o['hmax']}\n"]
+             f"#define IDX_HMAX {o['hmax']}\n",
+             f"#define HAS_ZOH {int(spec.exact_zoh)}\n#define IDX_ZOH {o['zoh']}\n"]
     lines += [f"#define {k} {v}\n" for k, v in sizes.items()]
     R = layout.reals
 

@@ -90,6 +90,12 @@ def make_layout(spec: ModelSpec) -> Layout:
                                 len(L.reals) + 1, L.offsets["x"] + k))
     for v in bool_params:
         L.bools.append(Slot(v, "parameter", len(L.reals) + len(L.bools) + 1))
+    L.offsets["zoh"] = -1
+    if spec.exact_zoh:
+        L.offsets["zoh"] = len(L.bools)
+        L.bools.append(Slot(Var("cs_exact_zoh", True, None,
+                                "Co-Simulation: exact zero-order-hold map (matrix exponential) while valid; false: "
+                                "RK4 substeps", type="Boolean"), "solver", len(L.reals) + len(L.bools) + 1))
     for v in spec.parameters:
         if v.type == "Real":
             L.p_map.append(real_params.index(v))

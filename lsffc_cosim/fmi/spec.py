@@ -42,6 +42,12 @@ class ModelSpec:
     and Co-Simulation with RK4 substeps of at most ``cs_step_max`` seconds (a tunable parameter of that name).
     Discrete models give ``update(x, u, p, h) -> x_next``: each doStep applies it once with h = step size
     (Co-Simulation only). ``output(x, u, p) -> y`` for both. ``p`` is the parameters in order (Booleans as 0/1).
+
+    ``exact_zoh`` (continuous models that are linear in x and u, at least where ``zoh_guard(x, u, p) >= 0``):
+    doStep uses the exact zero-order-hold map x+ = Phi x + Gamma u, [Phi Gamma] = expm([[A, B], [0, 0]] h) with
+    A, B the Jacobians at the origin, recomputed in C whenever a parameter or h changes. If ``zoh_guard`` is
+    negative at the start or at the end of the step (e.g. a saturation became active) that step falls back to
+    the RK4 substeps. A Boolean parameter ``cs_exact_zoh`` (default true) switches the exact map off.
     """
 
     name: str
@@ -55,6 +61,8 @@ class ModelSpec:
     description: str = ""
     model_exchange: bool = True
     cs_step_max: float = 2.5e-4
+    exact_zoh: bool = False
+    zoh_guard: Optional[ca.Function] = None
     default_experiment: tuple[float, float, float] = (0.0, 1.0, 1e-3)
     author: str = "lsffc-cosim"
     version: str = "0.1.0"
@@ -86,6 +94,10 @@ class ModelSpec:
             sizes.append((self.ode, [nx, nu, npar], nx, "ode"))
         else:
             sizes.append((self.update, [nx, nu, npar, 1], nx, "update"))
+        if self.exact_zoh and self.ode is None:
+            raise ValueError(f"model {self.name!r}: exact_zoh needs a continuous model (ode)")
+        if self.zoh_guard is not None:
+            sizes.append((self.zoh_guard, [nx, nu, npar], 1, "zoh_guard"))
         for f, ins, nout, what in sizes:
             if f.n_in() != len(ins) or f.n_out() != 1:
                 raise ValueError(f"model {self.name!r}: {what} must take {len(ins)} inputs and return 1 output")

@@ -51,6 +51,7 @@ class ActuatorModel:
     p: ca.SX
     ode: ca.Function
     out: ca.Function
+    guard: ca.Function  # u_sat - |unsaturated valve command|: >= 0 where the linear variant is exactly linear
     param_names: list[str] = field(default_factory=lambda: PHYSICAL + ["inner_loop"])
     inputs: list[str] = field(default_factory=lambda: list(INPUTS))
     outputs: list[str] = field(default_factory=lambda: list(OUTPUTS))
@@ -78,8 +79,8 @@ def actuator_model(params="benchmark2020", variant: str = "linear") -> ActuatorM
     S = {n: ca.SX.sym(n) for n in names}
     spool, x, xdot, p_load = S["spool"], S["x"], S["xdot"], S["p_load"]
 
-    i_cmd = ca.if_else(inner > 0.5, P["kp"] * (P["ref_gain"] * x_ref - x), u_valve)
-    i_cmd = _sat(i_cmd, P["u_sat"])
+    i_raw = ca.if_else(inner > 0.5, P["kp"] * (P["ref_gain"] * x_ref - x), u_valve)
+    i_cmd = _sat(i_raw, P["u_sat"])
     target = P["K_v"] * i_cmd
     if order == 2:
         wn, zeta = P["valve_wn"], P["valve_zeta"]
@@ -107,7 +108,8 @@ def actuator_model(params="benchmark2020", variant: str = "linear") -> ActuatorM
     y = ca.vertcat(x, xdot, P["A"] * p_load, p_load, spool)
     ode = ca.Function("ode", [xs, us, ps], [rhs], ["x", "u", "p"], ["xdot"])
     out = ca.Function("out", [xs, us, ps], [y], ["x", "u", "p"], ["y"])
-    return ActuatorModel(variant, order, names, xs, us, ps, ode, out)
+    guard = ca.Function("guard", [xs, us, ps], [P["u_sat"] - ca.fabs(i_raw)], ["x", "u", "p"], ["margin"])
+    return ActuatorModel(variant, order, names, xs, us, ps, ode, out, guard)
 
 
 def linear_state_space(params, inner_loop: bool, variant: str = "linear"):
