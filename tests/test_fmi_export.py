@@ -91,9 +91,34 @@ def test_continuous_model_matches_exact_zoh(exact):
         x = M[:2, :2] @ x + M[:2, 2] * fk
         q.append(x[0])
     assert np.max(np.abs(res["q"] - q)) < (1e-12 if exact else 1e-6) * np.max(np.abs(q))
-    # a parameter change between runs must rebuild the in-FMU exponential
-    res2 = run_fmu(fmu, {"f": f}, ["q"], h=h, parameters={"k": 100.0})
-    assert np.max(np.abs(res2["q"] - res["q"])) > 1e-3
+
+
+
+def test_exact_zoh_follows_parameter_changes_mid_run():
+    """Changing k between steps must rebuild the in-FMU exponential (compared with two exact segments)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    fmu = export_fmu(oscillator_spec(exact_zoh=True))
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="osc_test", instanceName="o")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    h, q, ref, x = 1e-3, [], [], np.zeros(2)
+    for seg, k in enumerate((400.0, 100.0)):
+        s.setReal([vr["k"], vr["f"]], [k, 1.0])
+        A = np.array([[0, 1], [-k / 2, -3 / 2]])
+        M = sl.expm(np.block([[A, [[0], [0.5]]], [np.zeros((1, 3))]]) * h)
+        for i in range(200):
+            s.doStep((seg * 200 + i) * h, h)
+            q.append(s.getReal([vr["q"]])[0])
+            x = M[:2, :2] @ x + M[:2, 2]
+            ref.append(x[0])
+    s.freeInstance()
+    assert np.max(np.abs(np.array(q) - ref)) < 1e-12 * np.max(np.abs(ref))
     assert np.allclose(res["r"], 400 * res["q"] + f, atol=1e-12)
 
 
