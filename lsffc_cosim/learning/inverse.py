@@ -1,0 +1,422 @@
+"""`InverseHysteresisModel`: x (desired displacement) -> v (valve command), paper Fig. 4.
+
+Pipeline (every fitted piece is a plain public attribute, so it can be re-expressed symbolically, e.g. in
+CasADi, without reading this code):
+
+1. Features F_k (``features_`` is the fitted `FeatureBuilder`; ``feature_names_`` lists the columns):
+   ``[x_k, xdot_k, s_{r_1}(x)_k .. s_{r_n}(x)_k, (stop ops of xdot), x_{k-1} .. x_{k-L}, extra_k, (extra dots)]``
+
+   * stop operators: thresholds ``thresholds_`` (= ``features_.banks_["x"].thresholds_``, r_i = i/(n+1) max|x|);
+     play state p (initially 0), per sample p <- min(max(p, x_k - r), x_k + r), s = x_k - p;
+   * ``derivative_``: "backward": d_k = (x_k - x_{k-1})/dt (x_{-1} = x_0); "filtered": y_k = a y_{k-1} +
+     (1-a) d_k with a = ``filter_pole_`` = exp(-2 pi f_c dt), y_{-1} = 0; "none"; ``dt_`` is the sample time;
+   * ``lags_`` past samples of x (initially x_0); extra channels as given (``extra_names_``).
+2. Standardisation: z = (F - ``x_mean_``) / ``x_scale_``.
+3. LS-SVM (``regressor_``, an `LSSVR`; ``kernel_``, ``gamma_``, ``sigma2_``, ``degree_``, ``coef0_``):
+   primal: f = z @ ``coef_`` + ``b_``; otherwise f = sum_j ``alpha_[j]`` K(z, ``support_vectors_[j]``) + ``b_``,
+   K(z, s) = exp(-||z - s||^2 / (2 sigma2)) (rbf), z's (linear), (z's + coef0)^degree (poly). For Nystrom,
+   ``support_vectors_`` are the prototypes and ``alpha_`` = ``projection_`` @ ``coef_``.
+4. Output: v = ``y_mean_`` + ``y_scale_`` * f, then clamped to ``output_clip_`` = [lo, hi] (the training range of
+   v, widened by ``clip_margin`` of its span) when ``clip_output``; ``output_clip_`` is None otherwise.
+
+Training ranges: ``x_range_``, ``v_range_``, ``extra_range_`` ((m, 2)). Predicting or stepping with x (or extra)
+outside them warns once per model (`OutOfRangeWarning`).
+
+Fast path and hyperparameters (``solver="auto"``): linear kernel -> primal O(N d^2) solve and tuning on all rows;
+RBF/poly with N <= ``max_dual_samples`` -> exact dual; larger N -> Nystrom with ``n_components`` (default
+min(N, 1000)) prototypes. With ``tune=True``, kernel models are tuned (`tuning.tune`, exact dual with the
+closed-form cost) on every k-th training row, k = ceil(N / ``tune_max_samples``), then refitted on all rows with
+the chosen solver; the choice is in ``solver_`` and ``tuning_``.
+
+Training on several records: pass lists of arrays for x, v (and extra); each record starts from the initial
+state, so no hysteresis memory leaks between records.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from .features import FeatureBuilder, _check_series, check_dt
+from .lssvr import LSSVR
+from .modelfile import load_model, save_model
+
+KIND = "InverseHysteresisModel"
+
+
+class OutOfRangeWarning(UserWarning):
+    """Inputs outside the training range: the model extrapolates."""
+
+
+def _segments(a, name):
+    return list(a) if isinstance(a, (list, tuple)) else [a]
+
+
+class InverseHysteresisModel:
+    """Inverse hysteresis model; see the module docstring for the full algebra and attributes."""
+
+    def __init__(self, n_operators=100, kernel="rbf", derivative="backward", lags=0, tune=True, gamma=1.0,
+                 sigma2=None, degree=3, coef0=1.0, solver="auto", n_components=None, max_dual_samples=3000,
+                 prototypes="renyi", derivative_cutoff_hz=None, stop_inputs=("x",), extra_derivative=False,
+                 extra_names=None, cost="cv", folds=10, blocked=True, tune_method="csa+simplex",
+                 tune_max_samples=2000, standardize=True, clip_output=True, clip_margin=0.0, random_state=None):
+        self.n_operators = n_operators
+        self.kernel = kernel
+        self.derivative = derivative
+        self.lags = lags
+        self.tune = tune
+        self.gamma = gamma
+        self.sigma2 = sigma2
+        self.degree = degree
+        self.coef0 = coef0
+        self.solver = solver
+        self.n_components = n_components
+        self.max_dual_samples = max_dual_samples
+        self.prototypes = prototypes
+        self.derivative_cutoff_hz = derivative_cutoff_hz
+        self.stop_inputs = stop_inputs
+        self.extra_derivative = extra_derivative
+        self.extra_names = extra_names
+        self.cost = cost
+        self.folds = folds
+        self.blocked = blocked
+        self.tune_method = tune_method
+        self.tune_max_samples = tune_max_samples
+        self.standardize = standardize
+        self.clip_output = clip_output
+        self.clip_margin = clip_margin
+        self.random_state = random_state
+
+    _PARAMS = ("n_operators", "kernel", "derivative", "lags", "tune", "gamma", "sigma2", "degree", "coef0",
+               "solver", "n_components", "max_dual_samples", "prototypes", "derivative_cutoff_hz", "stop_inputs",
+               "extra_derivative", "extra_names", "cost", "folds", "blocked", "tune_method", "tune_max_samples",
+               "standardize", "clip_output", "clip_margin", "random_state")
+
+    def get_params(self, deep=False):
+        return {p: getattr(self, p) for p in self._PARAMS}
+
+    # ------------------------------------------------------------------ input handling
+    def _prepare(self, x, v, dt, extra, fitting):
+        xs = _segments(x, "x")
+        if not xs:
+            raise ValueError("x is empty")
+        xs = [_check_series(s, "x") for s in xs]
+        vs = None
+        if v is not None:
+            vs = _segments(v, "v")
+            if len(vs) != len(xs):
+                raise ValueError(f"v has {len(vs)} records but x has {len(xs)}")
+            vs = [_check_series(b, "v", a.shape[0]) for a, b in zip(xs, vs)]
+        if extra is None:
+            es = [None] * len(xs)
+        else:
+            es = _segments(extra, "extra")
+            if len(es) != len(xs):
+                raise ValueError(f"extra has {len(es)} records but x has {len(xs)}")
+            es = [_check_series(np.asarray(e, float).reshape(len(e), -1) if np.ndim(e) == 1 else e, "extra",
+                                a.shape[0], ndim=2) for a, e in zip(xs, es)]
+        if not fitting:
+            m = self.features_.n_extra_
+            if m and es[0] is None:
+                raise ValueError(f"extra is required: the model was trained with {m} extra channel(s) "
+                                 f"{self.extra_names_}")
+            if not m and es[0] is not None:
+                raise ValueError("extra given but the model was trained without extra channels")
+            if m and es[0].shape[1] != m:
+                raise ValueError(f"extra has {es[0].shape[1]} channels, the model expects {m}")
+        dts = dt if isinstance(dt, (list, tuple)) else [dt] * len(xs)
+        if len(dts) != len(xs):
+            raise ValueError(f"dt has {len(dts)} entries but x has {len(xs)} records")
+        hs = [check_dt(d, a.shape[0]) for d, a in zip(dts, xs)]
+        h = hs[0]
+        if any(abs(hh - h) > 1e-9 * h for hh in hs):
+            raise ValueError("dt: records have different sample times")
+        if not fitting and abs(h - self.dt_) > 1e-9 * self.dt_:
+            raise ValueError(f"dt = {h} s differs from the training sample time {self.dt_} s (the derivative "
+                             f"filter and lags are tied to it; resample the input)")
+        return xs, vs, es, h
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, x, v, dt, extra=None):
+        """Fit on one record (arrays) or several (lists of arrays); ``dt`` is the sample time or a time vector."""
+        xs, vs, es, h = self._prepare(x, v, dt, extra, fitting=True)
+        if sum(s.shape[0] for s in xs) < 2:
+            raise ValueError("x has only 1 sample; need at least 2 (n_samples = 1)")
+        fb = FeatureBuilder(self.n_operators, self.derivative, self.derivative_cutoff_hz, self.lags,
+                            tuple(self.stop_inputs), self.extra_derivative, self.extra_names)
+        fb.fit(xs, es, h)
+        F = np.vstack([fb.transform(a, e) for a, e in zip(xs, es)])
+        V = np.concatenate(vs)
+        spread = F.max(axis=0) - F.min(axis=0)
+        const = np.flatnonzero(spread <= 1e-12 * np.maximum(1.0, np.abs(F).max(axis=0)))
+        if const.size:
+            raise ValueError(f"feature column {fb.columns_[const[0]]!r} is constant over the training data "
+                             f"(check x/extra, or reduce lags/n_operators)")
+        self.features_ = fb
+        N, d = F.shape
+        sigma2 = float(d) if self.sigma2 is None else self.sigma2
+        est = LSSVR(kernel=self.kernel, gamma=self.gamma, sigma2=sigma2, degree=self.degree, coef0=self.coef0,
+                    solver=self.solver, n_components=self.n_components, standardize=self.standardize,
+                    random_state=self.random_state, prototypes=self.prototypes,
+                    max_dual_samples=self.max_dual_samples)
+        est._check_params()
+        self.tuning_ = None
+        if self.tune:
+            from .tuning import tune as tune_fn
+            solver = est._choose_solver(N)
+            if solver == "primal":
+                rows = np.arange(N)
+            else:
+                step = max(1, math.ceil(N / self.tune_max_samples))
+                rows = np.arange(0, N, step)
+            probe = est.__class__(**{**est.get_params(), "solver": "primal" if solver == "primal" else "dual"})
+            tuned, hist = tune_fn(probe, F[rows], V[rows], cost=self.cost, folds=self.folds,
+                                  blocked=self.blocked, method=self.tune_method, random_state=self.random_state,
+                                  refit=False)
+            est.set_params(gamma=hist["best_params"]["gamma"], sigma2=hist["best_params"].get("sigma2", sigma2))
+            self.tuning_ = {"cost": self.cost, "best_cost": float(hist["best_cost"]),
+                            "n_evaluations": int(len(hist["history"])), "gamma": float(est.gamma),
+                            "sigma2": float(est.sigma2), "n_rows": int(rows.size)}
+            self.tuning_history_ = hist
+        est.fit(F, V)
+        self.regressor_ = est
+        self.x_range_ = (float(min(a.min() for a in xs)), float(max(a.max() for a in xs)))
+        self.v_range_ = (float(V.min()), float(V.max()))
+        if fb.n_extra_:
+            E = np.vstack(es)
+            self.extra_range_ = np.column_stack([E.min(axis=0), E.max(axis=0)])
+        else:
+            self.extra_range_ = np.zeros((0, 2))
+        if self.clip_output:
+            span = self.v_range_[1] - self.v_range_[0]
+            m = float(self.clip_margin) * span
+            self.output_clip_ = (self.v_range_[0] - m, self.v_range_[1] + m)
+        else:
+            self.output_clip_ = None
+        self._post_fit()
+        return self
+
+    def _post_fit(self):
+        r = self.regressor_
+        self._range_warned = False
+        self._sv_sq = (np.einsum("ij,ij->i", r.support_vectors_, r.support_vectors_)
+                       if r.solver_ != "primal" else None)
+        self.reset()
+
+    # ------------------------------------------------------------------ public fitted pieces
+    def _check_fitted(self):
+        if not hasattr(self, "regressor_"):
+            raise RuntimeError("InverseHysteresisModel is not fitted: call fit() or load() first")
+
+    dt_ = property(lambda self: self.features_.dt_)
+    filter_pole_ = property(lambda self: self.features_.filter_pole_)
+    derivative_ = property(lambda self: self.features_.derivative)
+    lags_ = property(lambda self: self.features_.lags)
+    feature_names_ = property(lambda self: list(self.features_.columns_))
+    extra_names_ = property(lambda self: list(self.features_.extra_names_))
+    thresholds_ = property(lambda self: self.features_.banks_["x"].thresholds_ if "x" in self.features_.banks_
+                           else np.zeros(0))
+    x_mean_ = property(lambda self: self.regressor_.x_mean_)
+    x_scale_ = property(lambda self: self.regressor_.x_scale_)
+    y_mean_ = property(lambda self: float(self.regressor_.y_mean_[0]))
+    y_scale_ = property(lambda self: float(self.regressor_.y_scale_[0]))
+    kernel_ = property(lambda self: self.regressor_.kernel)
+    gamma_ = property(lambda self: float(self.regressor_.gamma))
+    sigma2_ = property(lambda self: float(self.regressor_.sigma2))
+    degree_ = property(lambda self: int(self.regressor_.degree))
+    coef0_ = property(lambda self: float(self.regressor_.coef0))
+    solver_ = property(lambda self: self.regressor_.solver_)
+    b_ = property(lambda self: float(self.regressor_.b_))
+    coef_ = property(lambda self: getattr(self.regressor_, "coef_", None))
+    alpha_ = property(lambda self: getattr(self.regressor_, "alpha_", None))
+    support_vectors_ = property(lambda self: getattr(self.regressor_, "support_vectors_", None))
+    projection_ = property(lambda self: getattr(self.regressor_, "projection_", None))
+
+    # ------------------------------------------------------------------ evaluation of one feature vector
+    def _f_row(self, Fk: np.ndarray) -> float:
+        """LS-SVM output for one feature row; batch predict calls the same code (bit-identical to step)."""
+        r = self.regressor_
+        z = (Fk - r.x_mean_) / r.x_scale_
+        if r.solver_ == "primal":
+            f = float(np.dot(z, r.coef_)) + r.b_
+        else:
+            g = r.support_vectors_ @ z
+            if r.kernel == "rbf":
+                d2 = self._sv_sq - 2.0 * g + float(np.dot(z, z))
+                np.maximum(d2, 0.0, out=d2)
+                k = np.exp(d2 * (-0.5 / r.sigma2))
+            elif r.kernel == "linear":
+                k = g
+            else:
+                k = (g + r.coef0) ** r.degree
+            f = float(np.dot(k, r.alpha_)) + r.b_
+        v = r.y_mean_[0] + r.y_scale_[0] * f
+        if self.output_clip_ is not None:
+            v = min(max(v, self.output_clip_[0]), self.output_clip_[1])
+        return float(v)
+
+    def _warn_range(self, lo, hi, what):
+        if self._range_warned:
+            return
+        self._range_warned = True
+        warnings.warn(f"{what} outside the training range: the inverse model extrapolates (warned once per "
+                      f"model)", OutOfRangeWarning, stacklevel=3)
+
+    def _check_range(self, x, e):
+        if self._range_warned:
+            return
+        tol = 1e-9 * max(1.0, self.x_range_[1] - self.x_range_[0])
+        if np.min(x) < self.x_range_[0] - tol or np.max(x) > self.x_range_[1] + tol:
+            self._warn_range(None, None, f"x (training range [{self.x_range_[0]:.6g}, {self.x_range_[1]:.6g}])")
+        elif e is not None and self.extra_range_.size and (
+                np.any(np.min(e, axis=0) < self.extra_range_[:, 0] - tol)
+                or np.any(np.max(e, axis=0) > self.extra_range_[:, 1] + tol)):
+            self._warn_range(None, None, "extra")
+
+    # ------------------------------------------------------------------ batch / streaming prediction
+    def transform_features(self, x, dt, extra=None) -> np.ndarray:
+        """The raw feature matrix of one record (from the initial state)."""
+        self._check_fitted()
+        xs, _, es, _ = self._prepare(x, None, dt, extra, fitting=False)
+        return np.vstack([self.features_.transform(a, e) for a, e in zip(xs, es)])
+
+    def predict(self, x, dt, extra=None, exact=True) -> np.ndarray:
+        """Valve command for the record(s) x, each from the initial state (the streaming state is untouched).
+
+        ``exact=True`` evaluates row by row with the code `step` uses (bit-identical to streaming);
+        ``exact=False`` uses blocked matrix products (faster for kernel models; equal to round-off).
+        """
+        self._check_fitted()
+        xs, _, es, _ = self._prepare(x, None, dt, extra, fitting=False)
+        outs = []
+        for a, e in zip(xs, es):
+            self._check_range(a, e)
+            F = self.features_.transform(a, e)
+            if exact:
+                outs.append(np.array([self._f_row(F[k]) for k in range(F.shape[0])]))
+            else:
+                v = self.regressor_.predict(F)
+                if self.output_clip_ is not None:
+                    v = np.clip(v, *self.output_clip_)
+                outs.append(v)
+        return outs[0] if len(outs) == 1 and not isinstance(x, (list, tuple)) else outs
+
+    def reset(self) -> None:
+        """Back to the initial state (virgin stop operators, lags = first sample)."""
+        self._check_fitted()
+        self.features_.reset()
+
+    def step(self, x_k: float, extra_k=None) -> float:
+        """One sample of the streaming form; equals ``predict`` of the whole record bit for bit."""
+        x_k = float(x_k)
+        m = self.features_.n_extra_
+        if m:
+            if extra_k is None:
+                raise ValueError(f"extra_k is required ({m} channel(s): {self.extra_names_})")
+            extra_k = np.asarray(extra_k, dtype=float).reshape(-1)
+            if extra_k.shape[0] != m:
+                raise ValueError(f"extra_k has {extra_k.shape[0]} values, the model expects {m}")
+        if not math.isfinite(x_k) or (m and not np.all(np.isfinite(extra_k))):
+            raise ValueError("x_k / extra_k must be finite")
+        if not self._range_warned:
+            self._check_range(np.array([x_k]), extra_k[None, :] if m else None)
+        return self._f_row(self.features_.step(x_k, extra_k))
+
+    def get_state(self):
+        return self.features_.get_state()
+
+    def set_state(self, state):
+        self.features_.set_state(state)
+
+    # ------------------------------------------------------------------ files
+    def save(self, path):
+        """Write the model file (format in `modelfile`); atomic."""
+        self._check_fitted()
+        r, fb = self.regressor_, self.features_
+        arrays = {"x_mean": r.x_mean_, "x_scale": r.x_scale_, "y_mean": r.y_mean_, "y_scale": r.y_scale_,
+                  "b": np.atleast_1d(r.b_)}
+        for name, bank in fb.banks_.items():
+            arrays[f"thresholds_{name}"] = bank.thresholds_
+        for attr, key in (("coef_", "coef"), ("alpha_", "alpha"), ("support_vectors_", "support_vectors"),
+                          ("projection_", "projection")):
+            if hasattr(r, attr):
+                arrays[key] = getattr(r, attr)
+        if self.extra_range_.size:
+            arrays["extra_range"] = self.extra_range_
+        params = self.get_params()
+        params["stop_inputs"] = list(params["stop_inputs"])
+        params["extra_names"] = None if params["extra_names"] is None else list(params["extra_names"])
+        model = {
+            "params": params,
+            "feature_spec": {"columns": fb.columns_, "dt": fb.dt_, "derivative": fb.derivative,
+                             "derivative_cutoff_hz": fb.derivative_cutoff_hz, "filter_pole": fb.filter_pole_,
+                             "lags": fb.lags, "stop_inputs": list(fb.banks_), "n_operators": fb.n_operators,
+                             "n_extra": fb.n_extra_, "extra_names": fb.extra_names_,
+                             "extra_derivative": bool(fb.extra_derivative)},
+            "lssvr": {"kernel": r.kernel, "gamma": float(r.gamma), "sigma2": float(r.sigma2),
+                      "degree": int(r.degree), "coef0": float(r.coef0), "solver": r.solver_,
+                      "standardize": bool(r.standardize), "n_features": int(r.n_features_in_),
+                      "n_support": int(r.support_vectors_.shape[0]) if hasattr(r, "support_vectors_") else 0},
+            "ranges": {"x": list(self.x_range_), "v": list(self.v_range_),
+                       "extra": self.extra_range_.tolist(),
+                       "output_clip": None if self.output_clip_ is None else list(self.output_clip_)},
+            "tuning": self.tuning_,
+        }
+        return save_model(path, KIND, model, arrays)
+
+    @classmethod
+    def load(cls, path) -> "InverseHysteresisModel":
+        """Read a model file written by `save` (verified; see `modelfile` for the errors)."""
+        meta, arr = load_model(path, kind=KIND)
+        try:
+            m = meta["model"]
+            params = dict(m["params"])
+            params["stop_inputs"] = tuple(params["stop_inputs"])
+            self = cls(**params)
+            fs, ls, rg = m["feature_spec"], m["lssvr"], m["ranges"]
+            fb = FeatureBuilder(fs["n_operators"], fs["derivative"], fs["derivative_cutoff_hz"], fs["lags"],
+                                tuple(fs["stop_inputs"]), fs["extra_derivative"], fs["extra_names"])
+            fb.set_fitted(fs["dt"], fs["filter_pole"], fs["stop_inputs"],
+                          {n: arr[f"thresholds_{n}"] for n in fs["stop_inputs"]}, fs["n_extra"], fs["extra_names"])
+            if fb.columns_ != fs["columns"]:
+                raise ValueError("feature columns do not match the feature spec")
+            r = LSSVR(kernel=ls["kernel"], gamma=ls["gamma"], sigma2=ls["sigma2"], degree=ls["degree"],
+                      coef0=ls["coef0"], solver=ls["solver"], standardize=ls["standardize"])
+            r._check_params()
+            d = int(ls["n_features"])
+            r.n_features_in_ = d
+            r.solver_ = ls["solver"]
+            r._y_1d = True
+            r.x_mean_, r.x_scale_ = arr["x_mean"], arr["x_scale"]
+            r.y_mean_, r.y_scale_ = arr["y_mean"], arr["y_scale"]
+            r.b_ = float(arr["b"][0])
+            for attr, key in (("coef_", "coef"), ("alpha_", "alpha"), ("support_vectors_", "support_vectors"),
+                              ("projection_", "projection")):
+                if key in arr:
+                    setattr(r, attr, arr[key])
+            shapes_ok = (r.x_mean_.shape == (d,) and r.x_scale_.shape == (d,) and d == len(fb.columns_)
+                         and np.all(r.x_scale_ > 0) and r.y_scale_.shape == (1,))
+            if r.solver_ == "primal":
+                shapes_ok &= getattr(r, "coef_", np.zeros(0)).shape == (d,)
+            else:
+                sv, al = getattr(r, "support_vectors_", None), getattr(r, "alpha_", None)
+                shapes_ok &= sv is not None and al is not None and sv.ndim == 2 and sv.shape[1] == d \
+                    and al.shape == (sv.shape[0],)
+            if not shapes_ok:
+                raise ValueError("array shapes are inconsistent with the feature spec")
+            self.features_ = fb
+            self.regressor_ = r
+            self.x_range_ = tuple(float(v) for v in rg["x"])
+            self.v_range_ = tuple(float(v) for v in rg["v"])
+            self.extra_range_ = arr.get("extra_range", np.zeros((0, 2)))
+            self.output_clip_ = None if rg["output_clip"] is None else tuple(float(v) for v in rg["output_clip"])
+            self.tuning_ = m.get("tuning")
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"model file {path}: incomplete or incompatible model description ({exc!r})") from None
+        except ValueError as exc:
+            if str(exc).startswith("model file"):
+                raise
+            raise ValueError(f"model file {path}: {exc}") from None
+        self._post_fit()
+        return self

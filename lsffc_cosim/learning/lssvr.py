@@ -1,0 +1,340 @@
+"""`LSSVR`: least-squares support-vector regression as a scikit-learn estimator.
+
+Model (Suykens): minimise 1/2 w'w + gamma/2 sum e_k^2 subject to y_k = w'phi(x_k) + b + e_k. The bias b is
+never regularised. Kernels and the RBF convention exp(-||x-z||^2 / (2 sigma2)) are in `kernels`.
+
+Standardisation (``standardize=True``, like LS-SVMlab's 'preprocess'): inputs are z-scored with the sample std
+(ddof=1), outputs with the population std (ddof=0); gamma and sigma2 refer to the standardised problem. A
+constant input column is a ValueError (its z-score is undefined); a constant output gets scale 1.
+``standardize=False`` solves the raw system (means 0, scales 1 are stored so one formula predicts).
+
+Solvers (``solver``):
+
+* ``"dual"``: the bordered system [[0, 1'], [1, K + I/gamma]] [b; alpha] = [0; y] through one Cholesky
+  factorisation of H = K + I/gamma and the Schur complement: nu = H^-1 1, v = H^-1 y, b = 1'v / 1'nu,
+  alpha = v - nu b (LS-SVMlab's lssvmMATLAB). O(N^3) time, O(N^2) memory. Falls back to a symmetric
+  eigen-solve if H is numerically not positive definite.
+* ``"primal"`` (linear kernel only): the (d+1) normal equations with unregularised bias, O(N d^2).
+* ``"nystrom"``: fixed-size LS-SVM. M = ``n_components`` prototypes (``prototypes="renyi"``: maximise the
+  quadratic Renyi entropy by random swaps as in LS-SVMlab's fixed-size demo; ``"kmeans"``: Lloyd k-means
+  centres; ``"random"``: a random subset), features phi(x) = K(x, C) U diag(lambda^-1/2) from K(C, C) = U diag(lambda) U'
+  (eigenvalues below ``1e-12 * lambda_max`` dropped), then the primal ridge problem with unregularised bias on
+  those features, accumulated in row chunks (O(N M^2) time, O(M^2 + chunk*M) memory). Unlike LS-SVMlab's AFEm
+  the eigenvalues are not divided by M, so gamma means the same as in the dual: with all N points as prototypes
+  the solution is the exact dual one.
+* ``"auto"``: ``"primal"`` for the linear kernel; ``"dual"`` if N <= ``max_dual_samples`` (default 3000);
+  otherwise ``"nystrom"`` with ``n_components`` (default min(N, 1000)). The choice is stored in ``solver_``.
+
+Fitted attributes (everything a code generator needs; all in the standardised space):
+
+* ``x_mean_``, ``x_scale_`` (d,), ``y_mean_``, ``y_scale_`` (m,) -- z = (x - x_mean_) / x_scale_
+* ``solver_``: the solver used; ``kernel``, ``sigma2``, ``degree``, ``coef0`` as constructed
+* primal:  ``coef_`` (d,) or (d, m), ``b_``: f(z) = z @ coef_ + b_
+* dual / nystrom: ``support_vectors_`` (n_sv, d) (the standardised training inputs, or the prototypes),
+  ``alpha_`` (n_sv,) or (n_sv, m), ``b_``: f(z) = K(z, support_vectors_) @ alpha_ + b_
+* nystrom also: ``projection_`` = U diag(lambda^-1/2) (M, M'), ``coef_`` (M',) or (M', m) (weights of the
+  Nystrom features); ``alpha_ = projection_ @ coef_``. Dual with a linear kernel also sets ``coef_``.
+* prediction: y = y_mean_ + y_scale_ * f(z). ``b_`` is a float for 1-D y, else an (m,) array.
+"""
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+import scipy.linalg as sla
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from .kernels import KERNELS, kernel_diag, kernel_matrix
+
+SOLVERS = ("auto", "dual", "primal", "nystrom")
+PROTOTYPES = ("renyi", "kmeans", "random")
+_CHUNK = 4096  # rows per kernel block in Nystrom fitting and in prediction
+
+
+# ----------------------------------------------------------------------------------------------- linear algebra
+def solve_bordered(H: np.ndarray, Y: np.ndarray, overwrite: bool = False):
+    """Solve [[0, 1'], [1, H]] [b; alpha] = [0; Y] (H SPD) by Cholesky + Schur complement.
+
+    Y is (N, m). Returns (alpha (N, m), b (m,), factor) where factor is ``("chol", c)`` or ``("eig", (w, Q))``.
+    """
+    N = H.shape[0]
+    rhs = np.empty((N, Y.shape[1] + 1))
+    rhs[:, :-1] = Y
+    rhs[:, -1] = 1.0
+    try:
+        c = sla.cho_factor(H, lower=True, overwrite_a=overwrite, check_finite=False)
+        sol = sla.cho_solve(c, rhs, check_finite=False)
+        factor = ("chol", c)
+    except np.linalg.LinAlgError:
+        w, Q = np.linalg.eigh(H)
+        tol = max(abs(w).max(), 1e-300) * N * np.finfo(float).eps
+        winv = np.where(w > tol, 1.0 / np.where(w > tol, w, 1.0), 0.0)
+        sol = Q @ (winv[:, None] * (Q.T @ rhs))
+        factor = ("eig", (w, Q))
+    nu = sol[:, -1]
+    v = sol[:, :-1]
+    b = nu @ Y / nu.sum() if False else v.sum(axis=0) / nu.sum()
+    alpha = v - nu[:, None] * b[None, :]
+    return alpha, b, factor
+
+
+def ridge_with_bias(G: np.ndarray, s: np.ndarray, n: int, FtY: np.ndarray, ysum: np.ndarray, gamma: float):
+    """Primal ridge with unregularised bias from accumulated moments.
+
+    G = F'F (p, p), s = F'1 (p,), n rows, FtY = F'Y (p, m), ysum = 1'Y (m,). Solves
+    [[G + I/gamma, s], [s', n]] [w; b] = [F'Y; 1'Y] by eliminating b (centring).
+    """
+    Gc = G - np.outer(s, s) / n
+    Gc[np.diag_indices_from(Gc)] += 1.0 / gamma
+    rhs = FtY - np.outer(s, ysum) / n
+    try:
+        w = sla.cho_solve(sla.cho_factor(Gc, lower=True, check_finite=False), rhs, check_finite=False)
+    except np.linalg.LinAlgError:
+        w = np.linalg.lstsq(Gc, rhs, rcond=None)[0]
+    b = (ysum - s @ w) / n
+    return w, b
+
+
+# ----------------------------------------------------------------------------------------------- prototypes
+def select_prototypes(Z: np.ndarray, M: int, method: str, kernel: str, sigma2: float, degree: int,
+                      coef0: float, rng: np.random.Generator, n_iter: int | None = None) -> np.ndarray:
+    """Indices (renyi, random) or centres (kmeans) of M prototypes; returns the (M, d) prototype array."""
+    N = Z.shape[0]
+    if M >= N:
+        return Z[rng.permutation(N)] if method != "kmeans" else Z.copy()
+    idx = rng.choice(N, size=M, replace=False)
+    if method == "random":
+        return Z[np.sort(idx)]
+    if method == "kmeans":
+        return _kmeans(Z, Z[idx].copy(), n_iter or 10)
+    # Renyi: quadratic Renyi entropy H = -log(1'K1 / M^2) of the selected set (LS-SVMlab kentropy); a swap of a
+    # selected point p for a candidate c is kept when it lowers 1'K1. Row sums make each trial O(M d).
+    kp = dict(kernel=kernel, sigma2=sigma2, degree=degree, coef0=coef0)
+    S = Z[idx]
+    rows = kernel_matrix(S, S, **kp).sum(axis=1)
+    diag_c = kernel_diag(Z, **kp)
+    selected = np.zeros(N, bool)
+    selected[idx] = True
+    trials = n_iter if n_iter is not None else min(2 * N, 20000)
+    slots = rng.integers(0, M, size=trials)
+    cands = rng.integers(0, N, size=trials)
+    for j, c in zip(slots, cands):
+        if selected[c]:
+            continue
+        kc = kernel_matrix(Z[c:c + 1], S, **kp)[0]          # K(c, S)
+        kpj = kernel_matrix(S[j:j + 1], S, **kp)[0]          # K(p, S), includes K(p, p)
+        cross = kc.sum() - kc[j]                              # sum_{k != p} K(c, x_k)
+        delta = 2.0 * (cross - (rows[j] - kpj[j])) + diag_c[c] - kpj[j]
+        if delta < 0.0:
+            rows += kc - kpj
+            rows[j] = cross + diag_c[c]
+            selected[idx[j]] = False
+            selected[c] = True
+            idx[j] = c
+            S[j] = Z[c]
+    return S
+
+
+def _kmeans(Z: np.ndarray, C: np.ndarray, n_iter: int) -> np.ndarray:
+    from .kernels import squared_distances
+    M = C.shape[0]
+    for _ in range(n_iter):
+        lab = np.empty(Z.shape[0], dtype=np.intp)
+        for s in range(0, Z.shape[0], _CHUNK):
+            lab[s:s + _CHUNK] = np.argmin(squared_distances(Z[s:s + _CHUNK], C), axis=1)
+        cnt = np.bincount(lab, minlength=M)
+        sums = np.zeros_like(C)
+        np.add.at(sums, lab, Z)
+        nonempty = cnt > 0
+        newC = C.copy()
+        newC[nonempty] = sums[nonempty] / cnt[nonempty, None]
+        if np.array_equal(newC, C):
+            break
+        C = newC
+    return C
+
+
+# ----------------------------------------------------------------------------------------------- estimator
+class LSSVR(RegressorMixin, BaseEstimator):
+    """Least-squares support-vector regression (see the module docstring for the maths and attributes).
+
+    Parameters
+    ----------
+    kernel : "rbf" | "linear" | "poly"
+    gamma : float > 0, regularisation (weight of the squared errors)
+    sigma2 : float > 0, RBF width: exp(-||x-z||^2 / (2 sigma2))
+    degree, coef0 : poly kernel (x'z + coef0) ** degree
+    solver : "auto" | "dual" | "primal" | "nystrom"
+    n_components : Nystrom prototypes (default min(N, 1000))
+    standardize : z-score inputs (ddof=1) and outputs (ddof=0) as LS-SVMlab does
+    random_state : seed for prototype selection
+    prototypes : "renyi" | "kmeans" | "random" (Nystrom)
+    max_dual_samples : largest N for which ``solver="auto"`` uses the exact dual
+    """
+
+    def __init__(self, kernel="rbf", gamma=1.0, sigma2=1.0, degree=3, coef0=1.0, solver="auto",
+                 n_components=None, standardize=True, random_state=None, prototypes="renyi",
+                 max_dual_samples=3000):
+        self.kernel = kernel
+        self.gamma = gamma
+        self.sigma2 = sigma2
+        self.degree = degree
+        self.coef0 = coef0
+        self.solver = solver
+        self.n_components = n_components
+        self.standardize = standardize
+        self.random_state = random_state
+        self.prototypes = prototypes
+        self.max_dual_samples = max_dual_samples
+
+    # -- checks
+    def _check_params(self):
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.prototypes not in PROTOTYPES:
+            raise ValueError(f"prototypes must be one of {PROTOTYPES}, got {self.prototypes!r}")
+        for name in ("gamma", "sigma2"):
+            val = getattr(self, name)
+            if not isinstance(val, numbers.Real) or not np.isfinite(val) or val <= 0:
+                raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
+        if self.kernel == "poly":
+            if isinstance(self.degree, bool) or not isinstance(self.degree, numbers.Integral) or self.degree < 1:
+                raise ValueError(f"degree must be an integer >= 1, got {self.degree!r}")
+            if not isinstance(self.coef0, numbers.Real) or not np.isfinite(self.coef0) or self.coef0 < 0:
+                raise ValueError(f"coef0 must be a finite number >= 0, got {self.coef0!r}")
+        if self.solver == "primal" and self.kernel != "linear":
+            raise ValueError(f"solver='primal' needs kernel='linear', got kernel={self.kernel!r}")
+        if self.n_components is not None and (isinstance(self.n_components, bool) or not isinstance(
+                self.n_components, numbers.Integral) or self.n_components < 1):
+            raise ValueError(f"n_components must be a positive integer or None, got {self.n_components!r}")
+
+    def _kernel_params(self):
+        return dict(kernel=self.kernel, sigma2=float(self.sigma2), degree=int(self.degree),
+                    coef0=float(self.coef0))
+
+    def _choose_solver(self, N):
+        if self.solver != "auto":
+            return self.solver
+        if self.kernel == "linear":
+            return "primal"
+        return "dual" if N <= self.max_dual_samples else "nystrom"
+
+    def _standardize_fit(self, X, Y):
+        if self.standardize:
+            self.x_mean_ = X.mean(axis=0)
+            self.x_scale_ = X.std(axis=0, ddof=1)
+            const = np.flatnonzero(self.x_scale_ <= 1e-12 * np.maximum(1.0, np.abs(self.x_mean_)))
+            if const.size:
+                raise ValueError(f"X column {int(const[0])} is constant (cannot be standardized; drop it or "
+                                 f"use standardize=False)")
+            self.y_mean_ = Y.mean(axis=0)
+            ys = Y.std(axis=0)
+            self.y_scale_ = np.where(ys > 1e-12 * np.maximum(1.0, np.abs(self.y_mean_)), ys, 1.0)
+        else:
+            self.x_mean_ = np.zeros(X.shape[1])
+            self.x_scale_ = np.ones(X.shape[1])
+            self.y_mean_ = np.zeros(Y.shape[1])
+            self.y_scale_ = np.ones(Y.shape[1])
+        return (X - self.x_mean_) / self.x_scale_, (Y - self.y_mean_) / self.y_scale_
+
+    def _validate_fit_input(self, X, y):
+        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64)
+        if X.shape[0] < 2:
+            raise ValueError(f"X has n_samples = {X.shape[0]}; LSSVR needs at least 2 samples (1 sample is "
+                             f"not enough)")
+        return X, y
+
+    # -- sklearn API
+    def fit(self, X, y):
+        self._check_params()
+        X, y = self._validate_fit_input(X, y)
+        self._y_1d = y.ndim == 1
+        Y = y.reshape(-1, 1) if self._y_1d else y
+        Z, Ys = self._standardize_fit(X, Y)
+        N = Z.shape[0]
+        self.solver_ = self._choose_solver(N)
+        gamma = float(self.gamma)
+        for attr in ("coef_", "alpha_", "support_vectors_", "projection_"):
+            if hasattr(self, attr):
+                delattr(self, attr)
+        if self.solver_ == "primal":
+            if self.kernel != "linear":
+                raise ValueError("solver='primal' needs kernel='linear'")
+            w, b = ridge_with_bias(Z.T @ Z, Z.sum(axis=0), N, Z.T @ Ys, Ys.sum(axis=0), gamma)
+            self.coef_ = w
+        elif self.solver_ == "dual":
+            H = kernel_matrix(Z, Z, **self._kernel_params())
+            H[np.diag_indices_from(H)] += 1.0 / gamma
+            alpha, b, _ = solve_bordered(H, Ys, overwrite=True)
+            self.support_vectors_ = Z
+            self.alpha_ = alpha
+            if self.kernel == "linear":
+                self.coef_ = Z.T @ alpha
+        else:
+            self._fit_nystrom(Z, Ys, gamma)
+            b = self.b_
+        self.b_ = b
+        self._finish_shapes()
+        return self
+
+    def _fit_nystrom(self, Z, Ys, gamma):
+        N = Z.shape[0]
+        M = min(N, self.n_components if self.n_components is not None else 1000)
+        rng = np.random.default_rng(self.random_state)
+        kp = self._kernel_params()
+        C = select_prototypes(Z, M, self.prototypes, rng=rng, **kp)
+        Kmm = kernel_matrix(C, C, **kp)
+        lam, U = np.linalg.eigh(Kmm)
+        keep = lam > 1e-12 * max(lam.max(), 1e-300)
+        P = U[:, keep] / np.sqrt(lam[keep])
+        p = P.shape[1]
+        G = np.zeros((p, p))
+        s = np.zeros(p)
+        FtY = np.zeros((p, Ys.shape[1]))
+        for start in range(0, N, _CHUNK):
+            F = kernel_matrix(Z[start:start + _CHUNK], C, **kp) @ P
+            G += F.T @ F
+            s += F.sum(axis=0)
+            FtY += F.T @ Ys[start:start + _CHUNK]
+        w, b = ridge_with_bias(G, s, N, FtY, Ys.sum(axis=0), gamma)
+        self.support_vectors_ = C
+        self.projection_ = P
+        self.coef_ = w
+        self.alpha_ = P @ w
+        self.b_ = b
+
+    def _finish_shapes(self):
+        if self._y_1d:
+            for attr in ("coef_", "alpha_"):
+                if hasattr(self, attr):
+                    setattr(self, attr, getattr(self, attr)[:, 0])
+            self.b_ = float(self.b_[0])
+        else:
+            self.b_ = np.asarray(self.b_, dtype=float)
+
+    def decision_function_std(self, Z: np.ndarray) -> np.ndarray:
+        """f(z) in the standardised space for already standardised inputs Z."""
+        if self.solver_ == "primal":
+            return Z @ self.coef_ + self.b_
+        kp = self._kernel_params()
+        out = np.empty((Z.shape[0],) + np.shape(self.alpha_)[1:])
+        for s in range(0, Z.shape[0], _CHUNK):
+            out[s:s + _CHUNK] = kernel_matrix(Z[s:s + _CHUNK], self.support_vectors_, **kp) @ self.alpha_
+        return out + self.b_
+
+    def predict(self, X):
+        check_is_fitted(self, "b_")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
+        f = self.decision_function_std((X - self.x_mean_) / self.x_scale_)
+        if self._y_1d:
+            return f * self.y_scale_[0] + self.y_mean_[0]
+        return f * self.y_scale_ + self.y_mean_
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags

@@ -1,0 +1,260 @@
+"""`tune`: hyperparameter search for `LSSVR` with exact, fast cost functions.
+
+Search space: natural logarithms of ``gamma`` (all kernels) and ``sigma2`` (RBF only; linear and poly tune gamma
+only, poly keeps ``degree``/``coef0``). Costs are MSEs in the original units of y (LS-SVMlab post-processes
+before ``mse``):
+
+* ``"loo"``: closed-form leave-one-out. Dual: r_i = alpha_i / C_ii with C = H^-1 - nu nu'/(1'nu), H = K + I/gamma,
+  nu = H^-1 1 (Cawley & Talbot 2004). Primal (linear kernel / Nystrom features): r_i = e_i / (1 - h_ii) with the
+  hat matrix of ridge regression with unregularised bias.
+* ``"cv"``: L-fold CV from one factorisation: dual e_f = C_ff^-1 alpha_f (De Brabanter et al. 2010); primal:
+  each fold's model from the total Gram matrix minus the fold's Gram (exactly a refit). The cost is the mean over
+  folds of the fold MSE. Folds are contiguous blocks of a random permutation (``blocked=False``, LS-SVMlab) or
+  contiguous blocks in time order (``blocked=True``, for hysteresis time series); block size floor(N/L), the last
+  fold takes the remainder.
+* ``"gcv"``: generalised CV, mse(e) / (1 - tr(S)/N)^2.
+
+Methods: ``"csa+simplex"``: `csa.csa` with LS-SVMlab constants (5 walkers, 105 evaluations, start U(0,1) in log
+space), then scipy Nelder-Mead from the CSA optimum with LS-SVMlab's ``simplex.m`` settings (initial offset 1.2,
+maxiter 15, maxfev 25, xatol = fatol = 1e-6); the refined point is kept only if it is not worse.
+``"grid"``: a 7x7 grid over log gamma in [-5, 15] x log sigma2 in [-5, 10] (7 points over log gamma for 1-D),
+then a second 7x7 grid zoomed (spacing / 3) around the best point (LS-SVMlab's gridsearch does two grids).
+Log parameters are clipped to [-50, 50]. All randomness (folds, CSA) comes from ``random_state``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import minimize
+from sklearn.base import clone
+
+from .csa import csa
+from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
+from .lssvr import LSSVR, select_prototypes
+
+COSTS = ("loo", "cv", "gcv")
+METHODS = ("csa+simplex", "grid")
+
+
+def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> list[np.ndarray]:
+    """Fold index arrays: contiguous blocks of range(N) (blocked) or of a random permutation."""
+    order = np.arange(N) if blocked else rng.permutation(N)
+    size = N // folds
+    out = [order[i * size:(i + 1) * size] for i in range(folds - 1)]
+    out.append(order[(folds - 1) * size:])
+    return [np.sort(f) for f in out]
+
+
+# ------------------------------------------------------------------------------------------- dual costs
+def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None) -> float:
+    """Cost in standardised units for the dual LS-SVM with Gram K; Y is (N, m)."""
+    N = K.shape[0]
+    H = K.copy()
+    H[np.diag_indices_from(H)] += 1.0 / gamma
+    try:
+        L = sla.cholesky(H, lower=True, check_finite=False)
+        Linv = sla.lapack.dtrtri(L, lower=1)[0]          # H^-1 = Linv' Linv
+        Hinv_cols = None
+    except np.linalg.LinAlgError:
+        Hinv_cols = np.linalg.pinv(H, hermitian=True)
+        Linv = None
+    rhs = np.column_stack([Y, np.ones(N)])
+    sol = Linv.T @ (Linv @ rhs) if Linv is not None else Hinv_cols @ rhs
+    nu, v = sol[:, -1], sol[:, :-1]
+    s = nu.sum()
+    alpha = v - np.outer(nu, v.sum(axis=0) / s)
+    if cost == "loo":
+        dH = np.einsum("ij,ij->j", Linv, Linv) if Linv is not None else np.diag(Hinv_cols).copy()
+        Cdiag = dH - nu ** 2 / s
+        r = alpha / Cdiag[:, None]
+        return float(np.mean(r ** 2))
+    if cost == "gcv":
+        dH = np.einsum("ij,ij->j", Linv, Linv) if Linv is not None else np.diag(Hinv_cols).copy()
+        trC = dH.sum() - nu @ nu / s
+        e = alpha / gamma
+        return float(np.mean(e ** 2) / (trC / (gamma * N)) ** 2)
+    total = 0.0
+    for f in folds:
+        if Linv is not None:
+            B = Linv[:, f]
+            Cff = B.T @ B
+        else:
+            Cff = Hinv_cols[np.ix_(f, f)].copy()
+        Cff -= np.outer(nu[f], nu[f]) / s
+        e = np.linalg.solve(Cff, alpha[f])
+        total += float(np.mean(e ** 2))
+    return total / len(folds)
+
+
+# ------------------------------------------------------------------------------------------- primal costs
+class PrimalCost:
+    """Ridge-with-unregularised-bias costs on a fixed feature matrix Phi (N, p); precomputes per-fold moments."""
+
+    def __init__(self, Phi: np.ndarray, Y: np.ndarray, cost: str, folds=None):
+        self.cost, self.Y, self.N = cost, Y, Phi.shape[0]
+        if cost in ("loo", "gcv"):
+            mu, ym = Phi.mean(axis=0), Y.mean(axis=0)
+            Pc = Phi - mu
+            lam, V = np.linalg.eigh(Pc.T @ Pc)
+            self.lam = np.maximum(lam, 0.0)
+            self.A = Pc @ V                                  # (N, p)
+            self.A2 = self.A ** 2
+            self.AtY = self.A.T @ (Y - ym)
+            self.Yc = Y - ym
+        else:
+            self.folds = folds
+            Z = np.column_stack([Phi, np.ones(self.N)])
+            self.Z = Z
+            self.G = Z.T @ Z
+            self.R = Z.T @ Y
+            self.Gf = [Z[f].T @ Z[f] for f in folds]
+            self.Rf = [Z[f].T @ Y[f] for f in folds]
+
+    def __call__(self, gamma: float) -> float:
+        if self.cost in ("loo", "gcv"):
+            dinv = 1.0 / (self.lam + 1.0 / gamma)
+            fit = self.A @ (dinv[:, None] * self.AtY)
+            e = self.Yc - fit
+            h = 1.0 / self.N + self.A2 @ (dinv * 1.0)
+            if self.cost == "loo":
+                return float(np.mean((e / (1.0 - h)[:, None]) ** 2))
+            trS = 1.0 + float(np.sum(self.lam * dinv))
+            return float(np.mean(e ** 2) / (1.0 - trS / self.N) ** 2)
+        p = self.G.shape[0] - 1
+        reg = np.full(p + 1, 1.0 / gamma)
+        reg[-1] = 0.0
+        total = 0.0
+        for f, Gf, Rf in zip(self.folds, self.Gf, self.Rf):
+            A = self.G - Gf
+            A[np.diag_indices_from(A)] += reg
+            w = np.linalg.solve(A, self.R - Rf)
+            e = self.Y[f] - self.Z[f] @ w
+            total += float(np.mean(e ** 2))
+        return total / len(self.folds)
+
+
+# ------------------------------------------------------------------------------------------- search
+def _grid(objective, dim):
+    hist_best = None
+    if dim == 1:
+        axes = [np.linspace(-5, 15, 7)]
+    else:
+        axes = [np.linspace(-5, 15, 7), np.linspace(-5, 10, 7)]
+    for stage in range(2):
+        pts = np.array(np.meshgrid(*axes, indexing="ij")).reshape(dim, -1).T
+        vals = [objective(p) for p in pts]
+        i = int(np.argmin(vals))
+        hist_best = (pts[i], vals[i])
+        if stage == 0:
+            axes = [c + (a[1] - a[0]) / 3 * np.linspace(-3, 3, 7) for c, a in zip(pts[i], axes)]
+    return hist_best
+
+
+def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simplex", random_state=None,
+         refit=True, csa_options=None, simplex_options=None):
+    """Tune ``gamma`` (and ``sigma2`` for RBF) of an `LSSVR`; see the module docstring.
+
+    Returns ``(estimator, history)``: a clone refitted on (X, y) with the best parameters (unfitted clone if
+    ``refit=False``) and a dict with ``best_params``, ``best_cost`` (original y units), ``history`` (list of
+    dicts ``{"gamma", "sigma2", "cost", "stage"}`` in evaluation order), ``cost``, ``folds``, ``blocked``,
+    ``method``, ``solver``.
+    """
+    if not isinstance(estimator, LSSVR):
+        raise ValueError(f"estimator must be an LSSVR, got {type(estimator).__name__}")
+    if cost not in COSTS:
+        raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    est = clone(estimator)
+    est._check_params()
+    X, Yv = est._validate_fit_input(X, y)
+    Y = Yv.reshape(-1, 1) if Yv.ndim == 1 else Yv
+    N = X.shape[0]
+    if cost == "cv":
+        if isinstance(folds, bool) or not isinstance(folds, (int, np.integer)) or not 2 <= folds <= N:
+            raise ValueError(f"folds must be an integer in [2, n_samples={N}], got {folds!r}")
+    Z, Ys = est._standardize_fit(X, Y)
+    yscale2 = est.y_scale_ ** 2
+    rng = np.random.default_rng(random_state)
+    fold_idx = make_folds(N, folds, blocked, rng) if cost == "cv" else None
+    solver = est._choose_solver(N)
+    kp = est._kernel_params()
+    tune_sigma = est.kernel == "rbf"
+    dim = 2 if tune_sigma else 1
+
+    # cost(gamma, sigma2) in standardised units; multiplied back per output into original units (mean over y)
+    if solver == "primal":
+        pc = PrimalCost(Z, Ys, cost, fold_idx)
+
+        def raw_cost(g, s2):
+            return pc(g)
+    elif solver == "dual":
+        base = squared_distances(Z, Z) if est.kernel == "rbf" else kernel_matrix(Z, Z, **kp)
+
+        def raw_cost(g, s2):
+            K = kernel_from_sqdist(base, s2) if est.kernel == "rbf" else base
+            return dual_cost(K, Ys, g, cost, fold_idx)
+    else:
+        M = min(N, est.n_components if est.n_components is not None else 1000)
+        C = select_prototypes(Z, M, est.prototypes, rng=np.random.default_rng(est.random_state), **kp)
+
+        def raw_cost(g, s2):
+            kk = {**kp, "sigma2": s2}
+            lam, U = np.linalg.eigh(kernel_matrix(C, C, **kk))
+            keep = lam > 1e-12 * max(lam.max(), 1e-300)
+            Phi = kernel_matrix(Z, C, **kk) @ (U[:, keep] / np.sqrt(lam[keep]))
+            return PrimalCost(Phi, Ys, cost, fold_idx)(g)
+
+    # per-output costs are MSEs of standardised residuals; back to original units
+    scale = float(np.mean(yscale2))
+    history = []
+    cache = {}
+
+    def objective(logp, stage):
+        logp = np.clip(np.asarray(logp, dtype=float), -50.0, 50.0)
+        key = tuple(logp.tolist())
+        if key in cache:
+            val = cache[key]
+        else:
+            g = math.exp(logp[0])
+            s2 = math.exp(logp[1]) if tune_sigma else float(est.sigma2)
+            try:
+                val = raw_cost(g, s2) * scale
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError):
+                val = math.inf
+            if not math.isfinite(val):
+                val = math.inf
+            cache[key] = val
+        history.append({"gamma": math.exp(logp[0]),
+                        "sigma2": math.exp(logp[1]) if tune_sigma else float(est.sigma2),
+                        "cost": val, "stage": stage})
+        return val
+
+    with np.errstate(all="ignore"):
+        if method == "grid":
+            best_x, best_f = _grid(lambda p: objective(p, "grid"), dim)
+        else:
+            copt = dict(csa_options or {})
+            best_x, best_f, _ = csa(lambda p: objective(p, "csa"), dim, random_state=rng, **copt)
+            if best_f != 0.0:
+                sopt = {"delta": 1.2, "maxiter": 15, "maxfev": 25, "xatol": 1e-6, "fatol": 1e-6}
+                sopt.update(simplex_options or {})
+                simplex = best_x[None, :] + np.vstack([np.zeros(dim), sopt["delta"] * np.eye(dim)])
+                res = minimize(lambda p: objective(p, "simplex"), best_x, method="Nelder-Mead",
+                               options={"initial_simplex": simplex, "maxiter": sopt["maxiter"],
+                                        "maxfev": sopt["maxfev"], "xatol": sopt["xatol"],
+                                        "fatol": sopt["fatol"]})
+                if res.fun <= best_f:
+                    best_x, best_f = np.clip(res.x, -50, 50), float(res.fun)
+    best = {"gamma": math.exp(best_x[0])}
+    if tune_sigma:
+        best["sigma2"] = math.exp(best_x[1])
+    out = clone(estimator).set_params(**best)
+    if refit:
+        out.fit(X, Yv)
+    info = {"best_params": best, "best_cost": best_f, "history": history, "cost": cost,
+            "folds": folds if cost == "cv" else None, "blocked": bool(blocked), "method": method,
+            "solver": solver}
+    return out, info
