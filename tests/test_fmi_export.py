@@ -91,6 +91,7 @@ def test_continuous_model_matches_exact_zoh(exact):
         x = M[:2, :2] @ x + M[:2, 2] * fk
         q.append(x[0])
     assert np.max(np.abs(res["q"] - q)) < (1e-12 if exact else 1e-6) * np.max(np.abs(q))
+    assert np.allclose(res["r"], 400 * res["q"] + f, atol=1e-12)
 
 
 
@@ -111,7 +112,7 @@ def test_exact_zoh_follows_parameter_changes_mid_run():
     for seg, k in enumerate((400.0, 100.0)):
         s.setReal([vr["k"], vr["f"]], [k, 1.0])
         A = np.array([[0, 1], [-k / 2, -3 / 2]])
-        M = sl.expm(np.block([[A, [[0], [0.5]]], [np.zeros((1, 3))]]) * h)
+        M = sl.expm(np.block([[A, np.array([[0.0], [0.5]])], [np.zeros((1, 3))]]) * h)
         for i in range(200):
             s.doStep((seg * 200 + i) * h, h)
             q.append(s.getReal([vr["q"]])[0])
@@ -119,7 +120,6 @@ def test_exact_zoh_follows_parameter_changes_mid_run():
             ref.append(x[0])
     s.freeInstance()
     assert np.max(np.abs(np.array(q) - ref)) < 1e-12 * np.max(np.abs(ref))
-    assert np.allclose(res["r"], 400 * res["q"] + f, atol=1e-12)
 
 
 def test_spec_errors_are_named():
