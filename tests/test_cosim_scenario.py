@@ -1,0 +1,209 @@
+"""TOML scenarios, the `run` and `export-ssp` commands, SSP round trip and loading in libcosim."""
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from lsffc_cosim.cli.main import main
+from lsffc_cosim.cosim.linear import linear_loop_reference
+from lsffc_cosim.cosim.results import read_results_csv
+from lsffc_cosim.cosim.scenario import load_scenario, scenario_to_dict
+from lsffc_cosim.cosim.ssp import export_ssp
+from lsffc_cosim.cosim.testfmu import build_dlti_fmu
+from lsffc_cosim.errors import InputError
+
+H = 1e-3
+W = 2 * math.pi * 5 * H
+PLANT = ([[0.95, 0.04], [-0.3, 0.85]], [[0.0], [0.1]], [[1.0, 0.0]], [[0.0]])
+CTRL = ([[1.0]], [[H, -H]], [[30.0]], [[8.0, -8.0]])
+OSC = ([[math.cos(W), math.sin(W)], [-math.sin(W), math.cos(W)]], [[0.0], [0.0]], [[1.0, 0.0]], [[0.0]])
+
+BASE = """
+[simulation]
+step = 0.001
+stop = 0.3
+algorithm = "{algorithm}"
+
+[components.plant]
+fmu = "plant.fmu"
+
+[components.ctrl]
+fmu = "ctrl.fmu"
+parameters = {{ C_0_0 = 20.0, D_0_0 = 5.0, D_0_1 = -5.0 }}
+
+[[connections]]
+from = "plant.y0"
+to = "ctrl.u1"
+
+[[connections]]
+from = "ctrl.y0"
+to = "plant.u0"
+
+{inputs}
+
+[record]
+variables = ["plant.y0", "ctrl.y0", "ctrl.u0"]
+"""
+CTRL_BOUND = ([[1.0]], [[H, -H]], [[20.0]], [[5.0, -5.0]])  # CTRL with the scenario's parameter bindings
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fmus")
+    for name, sys_, x0 in (("plant", PLANT, None), ("ctrl", CTRL, None), ("osc", OSC, [0.0, 1.0])):
+        shutil.copy(build_dlti_fmu(*sys_, name=name, x0=x0), d / f"{name}.fmu")
+    return d
+
+
+def write(tmp_path, fmu_dir, text, name="s.toml"):
+    for f in fmu_dir.iterdir():
+        if not (tmp_path / f.name).exists():
+            shutil.copy(f, tmp_path / f.name)
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+SINE = '[inputs."ctrl.u0"]\nsignal = "sine"\namplitude = 0.5\nfrequency = 3.0\noffset = 0.2\n'
+
+
+def test_run_command_writes_results_summary_and_plot(tmp_path, fmu_dir, capsys):
+    scn = write(tmp_path, fmu_dir, BASE.format(algorithm="gauss-seidel", inputs=SINE))
+    rc = main(["run", str(scn), "--out", str(tmp_path / "out"), "--plot", "--quiet"])
+    assert rc == 0
+    res = read_results_csv(tmp_path / "out" / "results.csv")
+    assert res.names == ["plant.y0", "ctrl.y0", "ctrl.u0"] and len(res) == 301
+    r = 0.2 + 0.5 * np.sin(2 * np.pi * 3.0 * H * np.arange(301))
+    ref = linear_loop_reference({"plant": PLANT, "ctrl": CTRL_BOUND}, [("plant.y0", "ctrl.u1"), ("ctrl.y0", "plant.u0")],
+                                {"ctrl.u0": r}, 300, "gauss-seidel")
+    assert np.max(np.abs(res["plant.y0"] - ref["plant.y0"])) <= 1e-12
+    assert np.max(np.abs(res["ctrl.u0"] - r)) <= 1e-15
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["steps"] == 300
+    assert summary["variables"]["plant.y0"]["final"] == res["plant.y0"][-1]
+    assert (tmp_path / "out" / "results.png").stat().st_size > 1000
+    assert "us/step" in capsys.readouterr().out
+
+
+def test_file_input_is_held_between_samples(tmp_path, fmu_dir):
+    (tmp_path / "r.csv").write_text("time,value\n0.0,1.0\n0.1005,-2.0\n0.2,3.0\n")
+    text = BASE.format(algorithm="gauss-seidel", inputs='[inputs."ctrl.u0"]\nfile = "r.csv"\n')
+    scn = write(tmp_path, fmu_dir, text)
+    assert main(["run", str(scn), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    res = read_results_csv(tmp_path / "o" / "results.csv")
+    t = res.time
+    expect = np.where(t < 0.1005, 1.0, np.where(t < 0.2 - 1e-12, -2.0, 3.0))
+    assert np.array_equal(res["ctrl.u0"], expect)
+
+
+BAD = [
+    ("[simulation]\nstep = 0.001\n", "missing 'stop'"),
+    ("[simulation]\nstep = 0.001\nstop = 1\nalgorithm = \"newton\"\n[components.a]\nslave = \"sine\"\n",
+     "algorithm must be one of"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace('fmu = "plant.fmu"', 'fmu = "nope.fmu"'),
+     "FMU file 'nope.fmu' not found"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace('to = "ctrl.u1"', 'to = "ctrl.u7"'),
+     "'ctrl' has no input 'u7'"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace('from = "plant.y0"', 'from = "plant.u0"'),
+     r"'plant' has no output 'u0' \('u0' is an input\)"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace('to = "ctrl.u1"', 'to = "ctlr.u1"'),
+     "unknown component 'ctlr'"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace("C_0_0 = 20.0", "C_0_0 = true"),
+     "'C_0_0' is Real; got True"),
+    (BASE.format(algorithm="jacobi", inputs=SINE.replace("frequency", "freq")), "signal 'sine' has no parameter 'freq'"),
+    (BASE.format(algorithm="jacobi", inputs=SINE.replace("ctrl.u0", "ctrl.y0")), "'ctrl' has no input 'y0'"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace('"ctrl.y0", "ctrl.u0"]', '"ctrl.y0", "ctrl.zz"]'),
+     r"record: component 'ctrl' has no variable 'zz'"),
+    (BASE.format(algorithm="jacobi", inputs=SINE) + "\n[extra]\n", r"unknown table \[extra\]"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace("[components.ctrl]", "[components.ctrl]\nslave = \"pidx\""),
+     "exactly one of"),
+    (BASE.format(algorithm="jacobi", inputs=SINE).replace('fmu = "ctrl.fmu"', 'slave = "pidx"'),
+     "unknown slave 'pidx'"),
+    ("[simulation\n", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text,msg", BAD)
+def test_malformed_scenarios_are_refused_before_running(tmp_path, fmu_dir, capsys, text, msg):
+    scn = write(tmp_path, fmu_dir, text)
+    with pytest.raises(InputError, match=msg):
+        load_scenario(scn)
+    assert main(["run", str(scn), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "error:" in err and "Traceback" not in err
+    assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_algebraic_loop_in_scenario_is_refused(tmp_path, fmu_dir):
+    # two copies of the feedthrough controller in a loop: ctrl.y0 -> c2.u1, c2.y0 -> ctrl.u1
+    text = BASE.format(algorithm="gauss-seidel", inputs=SINE).replace(
+        'from = "plant.y0"\nto = "ctrl.u1"', 'from = "c2.y0"\nto = "ctrl.u1"') + \
+        '\n[components.c2]\nfmu = "ctrl.fmu"\n\n[[connections]]\nfrom = "ctrl.y0"\nto = "c2.u1"\n'
+    text = text.replace("[record]", "[inputs.\"c2.u0\"]\nsignal = \"constant\"\nvalue = 0.0\n\n[record]")
+    scn = write(tmp_path, fmu_dir, text)
+    with pytest.raises(InputError, match=r"algebraic loop: .*ctrl\.y0 .*c2\.u1"):
+        load_scenario(scn)
+
+
+def test_component_failure_exit_1_with_rows_on_disk(tmp_path, fmu_dir, capsys):
+    text = BASE.format(algorithm="gauss-seidel", inputs=SINE).replace(
+        'fmu = "plant.fmu"', 'fmu = "plant.fmu"\nparameters = { fail_time = 0.2, fail_status = 4 }')
+    scn = write(tmp_path, fmu_dir, text)
+    assert main(["run", str(scn), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "component 'plant' failed at t=0.2 s" in err and "fmi2Fatal" in err
+    res = read_results_csv(tmp_path / "out" / "results.csv")
+    assert res.time[-1] == pytest.approx(0.2)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "failed" and "fmi2Fatal" in summary["error"]
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_ssp_round_trip(tmp_path, fmu_dir, algorithm):
+    (tmp_path / "r.csv").write_text("t,v\n0,0.5\n0.15,-0.5\n")
+    text = BASE.format(algorithm=algorithm, inputs='[inputs."ctrl.u0"]\nfile = "r.csv"\n')
+    scn_path = write(tmp_path, fmu_dir, text)
+    assert main(["export-ssp", str(scn_path), "--out", str(tmp_path / "s.ssp")]) == 0
+    a, b = load_scenario(scn_path), load_scenario(tmp_path / "s.ssp")
+    da, db = scenario_to_dict(a), scenario_to_dict(b)
+    for d in (da, db):
+        for c in d["components"].values():
+            c["fmu"] = c["fmu"].rsplit("/", 1)[-1]
+        d["inputs"]["ctrl.u0"]["file"] = open(d["inputs"]["ctrl.u0"]["file"]).read()
+    assert da == db
+    for scn, out in ((scn_path, "o1"), (tmp_path / "s.ssp", "o2")):
+        assert main(["run", str(scn), "--out", str(tmp_path / out), "--quiet"]) == 0
+    r1, r2 = (read_results_csv(tmp_path / o / "results.csv") for o in ("o1", "o2"))
+    assert np.array_equal(r1.data, r2.data)
+
+
+def test_exported_ssp_runs_in_libcosim_like_our_jacobi(tmp_path, fmu_dir):
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    # all-FMU scenario, the reference signal from an oscillator FMU, parameters through SSP bindings
+    text = BASE.format(algorithm="jacobi", inputs="") + \
+        '\n[components.osc]\nfmu = "osc.fmu"\n\n[[connections]]\nfrom = "osc.y0"\nto = "ctrl.u0"\n'
+    scn_path = write(tmp_path, fmu_dir, text)
+    ssp = export_ssp(load_scenario(scn_path), tmp_path / "s.ssp")
+    assert main(["run", str(ssp), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    ours = read_results_csv(tmp_path / "o" / "results.csv")
+    log_output_level(CosimLogLevel.ERROR)
+    exe = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=int(round(H * 1e9)))
+    assert exe.num_slaves() == 3
+    last = CosimObserver.create_last_value()
+    exe.add_observer(observer=last)
+    idx = {c: exe.slave_index_from_instance_name(c) for c in ("plant", "ctrl")}
+    vr = {c: {v.name.decode(): v.reference for v in exe.slave_variables(idx[c])}["y0"] for c in idx}
+    theirs = []
+    for _ in range(300):
+        exe.step(1)
+        theirs.append([last.last_real_values(idx[c], [vr[c]])[0] for c in ("plant", "ctrl")])
+    theirs = np.array(theirs)
+    assert np.max(np.abs(theirs[:, 0] - ours["plant.y0"][1:])) <= 1e-12
+    assert np.max(np.abs(theirs[:, 1] - ours["ctrl.y0"][1:])) <= 1e-12
+    assert np.ptp(theirs[:, 1]) > 0.1
