@@ -136,7 +136,10 @@ def slave_variables(slave) -> list[dict]:
         value = slave.values[name]
         if isinstance(value, str) or value is None:
             continue
-        kind = "Boolean" if isinstance(start, bool) else "Real"
+        declared = getattr(slave, "types", {}).get(name)
+        if declared not in (None, "Real", "Boolean"):
+            continue
+        kind = "Boolean" if declared == "Boolean" or isinstance(start, bool) else "Real"
         out.append({"name": name, "causality": "parameter", "type": kind,
                     "start": bool(value) if kind == "Boolean" else float(value)})
     for name in slave.inputs:
@@ -305,3 +308,18 @@ def build_feedforward_fmu(model: str | os.PathLike, out: str | os.PathLike, *, f
                            parameters={"clamp": bool(clamp)}, files={"model": model},
                            model_identifier="LssvmFeedForward",
                            description="LS-SVM feed-forward controller (lsffc-cosim): x_des [m] -> u")
+
+
+def build_pidf_fmu(parameters: dict, out: str | os.PathLike, *, fmi: int = 2) -> Path:
+    """The PIDF controller as a Python slave FMU (inputs ``x_ref``, ``x``; output ``u``; gains as parameters)."""
+    from .pidf import PIDF
+
+    unknown = set(parameters) - set(PIDF.parameters)
+    if unknown:
+        raise InputError(f"PIDF: unknown parameter(s) {sorted(unknown)} (known: {', '.join(PIDF.parameters)})")
+    probe = PIDF(parameters=parameters)
+    probe.setup(0.0)  # validates tf > 0, u_min <= u_max, finiteness
+    return build_slave_fmu("lsffc_cosim.control.pidf:PIDF", out, fmi=fmi, parameters=dict(parameters),
+                           model_identifier="PIDFController",
+                           description="PIDF controller (lsffc-cosim): parallel PID with filtered derivative "
+                                       "and feed-forward")

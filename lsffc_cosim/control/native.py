@@ -15,8 +15,8 @@ Building blocks, each mirroring a numpy implementation in `lsffc_cosim.learning`
 * `stop_update`: the streaming stop operator ``s_k = min(r, max(-r, x_k - x_{k-1} + s_{k-1}))``,
 * `backward_difference`: ``(x_k - x_{k-1}) / h``,
 * `standardize` / `unstandardize`: per-column affine scaling,
-* `kernel_expansion`: ``sum_i c_i K(z, sv_i) + b`` for the RBF kernel, or primal weights ``w.z + b`` for the linear
-  kernel (``w = SV^T c`` folded at build time),
+* `kernel_expansion`: ``sum_i c_i K(z, sv_i) + b`` for the RBF/poly kernels (a never-inlined loop over the
+  support vectors, `kernel_sum_function`), or primal weights ``w.z + b`` for the linear kernel (``w = SV^T c``),
 * `saturate`: output clipping.
 
 `inverse_model_controller(model)` assembles them for a fitted `InverseHysteresisModel`, `pidf_controller(pidf)`
@@ -75,8 +75,9 @@ def kernel_expansion(z, support, coef, bias, kernel: str, sigma2: float | None =
     """``f(z) = sum_i coef_i K(z, support_i) + bias`` with the kernels of `lsffc_cosim.learning.kernels`.
 
     ``"linear"`` (``K = a.b``) is evaluated in primal form ``w.z + b`` with ``w = support^T coef`` folded at build
-    time (cost O(d) instead of O(n d)); ``"rbf"`` is ``exp(-||a - b||^2 / (2 sigma2))``; ``"poly"`` is
-    ``(a.b + coef0) ** degree``. RBF distances are formed as ``sum((z - sv)^2)`` (no cancellation).
+    time (O(d) instead of O(n d)). ``"rbf"`` (``exp(-||a - b||^2 / (2 sigma2))``, distances as
+    ``max(|s|^2 - 2 s.z + |z|^2, 0)`` like `InverseHysteresisModel`) and ``"poly"`` (``(a.b + coef0) ** degree``)
+    go through `kernel_sum_function`, so generated C loops over the support vectors instead of unrolling them.
     """
     support = np.atleast_2d(np.asarray(support, float))
     coef = np.asarray(coef, float).ravel()
@@ -87,17 +88,29 @@ def kernel_expansion(z, support, coef, bias, kernel: str, sigma2: float | None =
                          f"{z.numel()}")
     if kernel == "linear":
         return ca.dot(ca.DM(support.T @ coef), z) + float(bias)
-    n = support.shape[0]
+    return kernel_sum_function(support, coef, kernel, sigma2, degree, coef0)(z) + float(bias)
+
+
+def kernel_sum_function(support, coef, kernel: str, sigma2: float | None = None, degree: int = 3,
+                        coef0: float = 1.0, name: str = "kernel_sum") -> ca.Function:
+    """``z -> sum_i coef_i K(z, support_i)`` as a never-inlined MX function with the support vectors as constant
+    matrices: called from SX expressions it stays one call node, and code generation emits loops (matrix-vector
+    product, element-wise exp) over static arrays rather than n x d unrolled scalar operations."""
+    support = np.atleast_2d(np.asarray(support, float))
+    coef = np.asarray(coef, float).ravel()
+    zm = ca.MX.sym("z", support.shape[1])
+    g = ca.mtimes(ca.DM(support), zm)
     if kernel == "rbf":
         if sigma2 is None or not float(sigma2) > 0:
             raise InputError(f"kernel expansion: RBF sigma2 must be > 0, got {sigma2!r}")
-        diff = ca.repmat(z.T, n, 1) - ca.DM(support)          # n x d
-        d2 = ca.sum2(diff * diff)                              # n x 1
-        return ca.dot(ca.DM(coef), ca.exp(d2 * (-0.5 / float(sigma2)))) + float(bias)
-    if kernel == "poly":
-        k = ca.mtimes(ca.DM(support), z) + float(coef0)
-        return ca.dot(ca.DM(coef), k ** int(degree)) + float(bias)
-    raise InputError(f"kernel expansion: unknown kernel {kernel!r} (expected 'linear', 'rbf' or 'poly')")
+        sq = np.einsum("ij,ij->i", support, support)
+        d2 = ca.fmax(ca.DM(sq) - 2.0 * g + ca.dot(zm, zm), 0.0)
+        k = ca.exp(d2 * (-0.5 / float(sigma2)))
+    elif kernel == "poly":
+        k = (g + float(coef0)) ** int(degree)
+    else:
+        raise InputError(f"kernel expansion: unknown kernel {kernel!r} (expected 'linear', 'rbf' or 'poly')")
+    return ca.Function(name, [zm], [ca.dot(ca.DM(coef), k)], ["z"], ["f"], {"never_inline": True})
 
 
 # -- the discrete-time controller description --------------------------------------------------------------
@@ -194,3 +207,116 @@ def pidf_controller(pidf=None, parameters: dict | None = None, name: str = "pidf
                                 "kf": "velocity feed-forward gain [u s/m]", "kr": "static feed-forward gain [u/m]",
                                 "u_min": "output lower limit [u]", "u_max": "output upper limit [u]"},
         description="PIDF controller (lsffc-cosim): parallel PID with filtered derivative and feed-forward")
+
+
+# -- LS-SVM inverse hysteresis model --------------------------------------------------------------------------
+def feature_step(builder, x, z):
+    """`lsffc_cosim.learning.features.FeatureBuilder.step` in CasADi.
+
+    State layout ``z`` (see `feature_state_names`): ``started``, ``x_prev``, ``d_prev`` (filtered derivative),
+    the play vector of each stop bank (bank order of ``builder.banks_``), then the lag buffer
+    (``x_{k-1} .. x_{k-L}``). Before the first sample (``started = 0``) the builder's initial state applies:
+    ``x_{-1} = x_0`` (so the derivative is 0), lags hold ``x_0``, play vectors 0.
+
+    Returns ``(F, z_next)``: the feature vector at this sample and the state after it.
+    """
+    if builder.n_extra_:
+        raise InputError(f"the model uses {builder.n_extra_} extra input channel(s) "
+                         f"({', '.join(builder.extra_names_)}); a feed-forward controller has only x_des")
+    started = z[0]
+    x_prev = ca.if_else(started > 0.5, z[1], x)
+    d_prev = ca.if_else(started > 0.5, z[2], 0.0)
+    pos = 3
+    feats = [x]
+    d = None
+    d_state = d_prev
+    if builder.derivative != "none":
+        d = (x - x_prev) / float(builder.dt_)
+        if builder.derivative == "filtered":
+            a = float(builder.filter_pole_)
+            d = a * d_prev + (1.0 - a) * d
+            d_state = d
+        feats.append(d)
+    plays = []
+    for name, bank in builder.banks_.items():
+        r = ca.DM(np.asarray(bank.thresholds_, float))
+        n = bank.thresholds_.shape[0]
+        sig = x if name == "x" else d
+        p = play_update(sig, z[pos:pos + n], r)
+        feats.append(sig - p)
+        plays.append(p)
+        pos += n
+    L = int(builder.lags)
+    lag_next = []
+    if L:
+        lag = ca.if_else(started > 0.5, z[pos:pos + L], ca.repmat(x, L, 1))
+        feats.append(lag)
+        lag_next = [x, lag[:L - 1]] if L > 1 else [x]
+    F = ca.vertcat(*feats)
+    z_next = ca.vertcat(1.0, x, d_state, *plays, *lag_next)
+    return F, z_next
+
+
+def feature_state_names(builder) -> list[str]:
+    names = ["started", "x_prev", "d_prev"]
+    for name, bank in builder.banks_.items():
+        names += [f"play_{name}_{i + 1}" for i in range(bank.thresholds_.shape[0])]
+    names += [f"x_lag{j}" for j in range(1, int(builder.lags) + 1)]
+    return names
+
+
+def lssvr_expression(reg, F):
+    """`lsffc_cosim.learning.lssvr.LSSVR.predict` (one sample, scalar output) in CasADi."""
+    if np.ndim(reg.y_mean_) and np.size(reg.y_mean_) != 1:
+        raise InputError(f"the regressor has {np.size(reg.y_mean_)} outputs; the controller needs exactly one")
+    zs = standardize(F, reg.x_mean_, reg.x_scale_)
+    if reg.solver_ == "primal" or (reg.kernel == "linear" and hasattr(reg, "coef_") and reg.solver_ == "dual"):
+        f = ca.dot(ca.DM(np.asarray(reg.coef_, float).ravel()), zs) + float(reg.b_)
+    else:
+        f = kernel_expansion(zs, reg.support_vectors_, reg.alpha_, reg.b_, reg.kernel, sigma2=reg.sigma2,
+                             degree=reg.degree, coef0=reg.coef0)
+    return unstandardize(f, np.ravel(reg.y_mean_)[0], np.ravel(reg.y_scale_)[0])
+
+
+def inverse_model_controller(model, name: str = "lssvm_feedforward", clamp: bool = False,
+                             u_min: float = -1e9, u_max: float = 1e9) -> DiscreteController:
+    """A fitted `InverseHysteresisModel` as the feed-forward controller of
+    `lsffc_cosim.control.feedforward.FeedForwardController`, step for step (same outputs to round-off).
+
+    Input ``x_des``; outputs ``u`` and ``x_des_out_of_range``; parameters ``clamp`` (0/1), ``u_min``, ``u_max``.
+    States: the feature memory (`feature_state_names`). The model's constants (thresholds, scaling, support
+    vectors or primal weights, output clip, training range) are folded into the generated code.
+    """
+    from .feedforward import RANGE_RTOL, check_model
+
+    check_model(model, "model")
+    fb, reg = model.features_, model.regressor_
+    states = feature_state_names(fb)
+    z = ca.SX.sym("z", len(states))
+    u = ca.SX.sym("u", 1)
+    p = ca.SX.sym("p", 3)
+    h = ca.SX.sym("h")
+    clamp_p, lo_u, hi_u = ca.vertsplit(p)
+    lo, hi = (float(v) for v in model.x_range_)
+    tol = RANGE_RTOL * max(1.0, hi - lo)
+    x = u[0]
+    out = ca.logic_or(x < lo - tol, x > hi + tol)
+    x_m = ca.if_else(ca.logic_and(clamp_p > 0.5, out), ca.fmin(ca.fmax(x, lo), hi), x)
+    F, z_next = feature_step(fb, x_m, z)
+    v = lssvr_expression(reg, F)
+    if model.output_clip_ is not None:
+        v = saturate(v, float(model.output_clip_[0]), float(model.output_clip_[1]))
+    y = ca.vertcat(saturate(v, lo_u, hi_u), ca.if_else(out, 1.0, 0.0))
+    output, update = _functions(name, z, u, p, h, y, z_next)
+    n_sv = 0 if reg.solver_ == "primal" or reg.kernel == "linear" else int(reg.support_vectors_.shape[0])
+    return DiscreteController(
+        name=name, states={s: 0.0 for s in states}, inputs={"x_des": 0.0},
+        outputs={"u": "command (unit of the training data v)",
+                 "x_des_out_of_range": "1 while x_des is outside the training range, else 0"},
+        parameters={"clamp": float(bool(clamp)), "u_min": float(u_min), "u_max": float(u_max)},
+        output=output, update=update, feedthrough={"u": {"x_des"}, "x_des_out_of_range": {"x_des"}},
+        parameter_descriptions={"clamp": "hold x_des inside the training range before the model",
+                                "u_min": "output lower limit", "u_max": "output upper limit"},
+        warnings=[("x_des_out_of_range", f"x_des is outside the training range [{lo:.6g}, {hi:.6g}] m")],
+        description=f"LS-SVM feed-forward controller (lsffc-cosim): {reg.kernel} kernel, "
+                    f"{fb.n_operators} stop operators, {n_sv} support vectors in the expansion, dt {fb.dt_:g} s")

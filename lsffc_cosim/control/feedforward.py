@@ -1,0 +1,193 @@
+"""`FeedForwardController`: the trained LS-SVM inverse hysteresis model as a native Slave (paper Fig. 4).
+
+Input ``x_des`` (desired displacement, m); output ``u`` (the command, in the units of the model's training data v)
+and ``x_des_out_of_range`` (1 while ``x_des`` is outside the model's training range ``x_range_``, else 0).
+
+At communication point k the output is the model's streaming prediction for ``x_des[k]`` (direct feedthrough):
+features from ``x_des[k]``, the previous input (the backward-difference derivative over the model's sample time
+``dt_``) and the stop-operator memory of all inputs before k; ``step(t, h)`` commits that sample to the memory.
+So set/get/step over a sequence reproduces ``InverseHysteresisModel.predict`` of the sequence bit for bit.
+The model is defined per training sample: a step ``h`` different from ``dt_`` is reported once as a warning
+(the features stay those of the model).
+
+Parameters: ``model`` (path of a model file written by ``lsffc-cosim train``; alternatively pass a fitted
+`InverseHysteresisModel` as the first constructor argument), ``clamp`` (Boolean: hold ``x_des`` inside the
+training range before it reaches the model), ``u_min`` / ``u_max`` (output limits, on top of the model's own
+output clip).
+
+Out-of-range inputs never raise: each excursion outside the training range is reported once through
+``on_warning`` (a callable taking a message; default: the ``lsffc_cosim.control`` logger; a Python FMU routes it
+to the FMI logger).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+from ..cosim.slave import Slave
+from ..errors import InputError
+
+log = logging.getLogger("lsffc_cosim.control")
+
+#: relative tolerance of the training-range test (as the model's own check)
+RANGE_RTOL = 1e-9
+
+
+def check_model_file(path: str | os.PathLike):
+    """Load a model file for use as a feed-forward controller; errors name the file and what is wrong.
+
+    Missing file -> FileNotFoundError; corrupt or foreign file -> InputError; a model that needs inputs other than
+    the desired displacement (extra channels) or has a non-scalar output -> InputError. Returns the model.
+    """
+    from ..learning.inverse import InverseHysteresisModel
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"model file {path} does not exist")
+    if path.is_dir():
+        raise InputError(f"model file {path} is a directory")
+    try:
+        model = InverseHysteresisModel.load(path)
+    except FileNotFoundError:
+        raise
+    except (ValueError, OSError, KeyError, TypeError) as exc:
+        msg = str(exc)
+        raise InputError(msg if str(path) in msg else f"model file {path}: {msg}") from None
+    check_model(model, str(path))
+    return model
+
+
+def check_model(model, where: str = "model") -> None:
+    """Refuse models a feed-forward controller cannot run (only ``x_des`` is available at run time)."""
+    if not hasattr(model, "regressor_"):
+        raise InputError(f"{where}: the inverse model is not fitted")
+    names = list(getattr(model, "extra_names_", []))
+    if names:
+        raise InputError(f"{where}: the model needs {len(names)} extra input channel(s) ({', '.join(names)}); "
+                         f"a feed-forward controller has only x_des")
+
+
+class FeedForwardController(Slave):
+    """LS-SVM feed-forward controller slave (see the module docstring)."""
+
+    inputs = {"x_des": 0.0}
+    outputs = {"u": 0.0, "x_des_out_of_range": 0.0}
+    parameters = {"model": "", "clamp": False, "u_min": -1e9, "u_max": 1e9}
+    feedthrough = {"u": {"x_des"}, "x_des_out_of_range": {"x_des"}}
+    types = {"model": "String", "clamp": "Boolean"}
+
+    def __init__(self, model: Any = None, name: str = "lssvm-feedforward", parameters: dict | None = None):
+        if isinstance(model, (str, os.PathLike)):
+            parameters = {"model": os.fspath(model), **(parameters or {})}
+            model = None
+        self._given = model
+        self._model = None
+        self._dirty = True
+        self._peeked = None          # committed model state while a prediction for the current input is held
+        self.on_warning: Callable[[str], None] | None = None
+        super().__init__(name, parameters)
+
+    # -- helpers ----------------------------------------------------------------------------------------------
+    def _warn(self, msg: str) -> None:
+        (self.on_warning or log.warning)(f"{self.name}: {msg}")
+
+    def _load(self):
+        path = self.values.get("model") or ""
+        if path:
+            return check_model_file(path)
+        if self._given is None:
+            raise InputError(f"{self.name}: no model: set parameter 'model' to a model file (lsffc-cosim train)")
+        check_model(self._given, self.name)
+        return self._given
+
+    @property
+    def model(self):
+        """The inverse model in use (after ``setup``)."""
+        return self._model
+
+    # -- Slave hooks ------------------------------------------------------------------------------------------
+    def _setup(self, t0: float) -> None:
+        if self._model is None or self._loaded_from != self.values.get("model"):
+            self._model = self._load()
+            self._loaded_from = self.values.get("model")
+        lo, hi = (float(v) for v in self._model.x_range_)
+        self._lo, self._hi = lo, hi
+        self._tol = RANGE_RTOL * max(1.0, hi - lo)
+        u_min, u_max = float(self.values["u_min"]), float(self.values["u_max"])
+        if math.isnan(u_min) or math.isnan(u_max) or u_min > u_max:
+            raise InputError(f"{self.name}: u_min ({u_min}) must not be greater than u_max ({u_max})")
+        self._model.reset()
+        self._peeked = None
+        self._out_prev = False
+        self._h_warned = False
+        self._dirty = True
+
+    def _outputs(self) -> None:
+        # lazily: the prediction is computed on the first `get` after the input changed
+        self._dirty = True
+
+    def _compute(self) -> None:
+        m = self._model
+        x = float(self.values["x_des"])
+        if not math.isfinite(x):
+            raise InputError(f"{self.name}: input x_des = {x} is not finite")
+        out = x < self._lo - self._tol or x > self._hi + self._tol
+        if out and self.values["clamp"]:
+            x = min(max(x, self._lo), self._hi)
+            out_for_model = False
+        else:
+            out_for_model = out
+        if self._peeked is None:
+            self._peeked = m.get_state()
+        else:
+            m.set_state(self._peeked)
+        if out_for_model:
+            with warnings.catch_warnings():   # reported through on_warning (once per excursion) instead
+                warnings.simplefilter("ignore")
+                v = m.step(x)
+        else:
+            v = m.step(x)
+        self.values["u"] = min(max(v, float(self.values["u_min"])), float(self.values["u_max"]))
+        self.values["x_des_out_of_range"] = 1.0 if out else 0.0
+        self._dirty = False
+
+    def get(self, names):
+        if self._dirty and self._model is not None and hasattr(self, "time"):
+            self._compute()
+        return super().get(names)
+
+    def _do_step(self, t: float, h: float) -> None:
+        if self._dirty:
+            self._compute()
+        out = self.values["x_des_out_of_range"] != 0.0
+        if out and not self._out_prev:
+            what = "clamped to it" if self.values["clamp"] else "the model extrapolates"
+            self._warn(f"x_des = {self.values['x_des']:.6g} m at t = {t:.6g} s is outside the training range "
+                       f"[{self._lo:.6g}, {self._hi:.6g}] m; {what}")
+        self._out_prev = out
+        dt = self._model.dt_
+        if not self._h_warned and abs(h - dt) > 1e-9 * dt:
+            self._h_warned = True
+            self._warn(f"communication step {h:g} s differs from the model's sample time {dt:g} s; the features "
+                       f"(derivative, stop-operator memory) are those of one training sample per step")
+        self._peeked = None          # the prediction made for this input is now the committed memory
+
+    def _get_internal(self):
+        m = self._model
+        if m is None:
+            return None
+        committed = self._peeked if self._peeked is not None else m.get_state()
+        return {"model": committed, "out_prev": self._out_prev, "h_warned": self._h_warned}
+
+    def _set_internal(self, internal) -> None:
+        if internal is None:
+            return
+        self._model.set_state(internal["model"])
+        self._peeked = None
+        self._out_prev = internal["out_prev"]
+        self._h_warned = internal["h_warned"]
+        self._dirty = True
