@@ -3,10 +3,6 @@
 #include "fmi2Functions.h"
 #include "fmu_core.c"
 
-typedef struct {
-    fmi2CallbackLogger logger;
-} Fmi2Env;
-
 static void fmu_log(Comp *c, int is_error, const char *msg) {
     fmi2CallbackLogger lg = (fmi2CallbackLogger)c->logger;
     /* the message goes as the format string (hosts like FMPy ignore varargs); '%' is neutralised first */
@@ -24,6 +20,16 @@ static void fmu_log(Comp *c, int is_error, const char *msg) {
     if (COMP->s.mode == M_ERROR) {                                                            \
         core_log(COMP, 1, "%s: instance is in the error state (call fmi2Reset)", fn);         \
         return fmi2Error;                                                                     \
+    }
+
+/* types this FMU has no variables of: any reference is unknown */
+#define NO_VARS(fn, T)                                                                          \
+    FMI2_Export fmi2Status fn(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { \
+        (void)v;                                                                                \
+        GUARD(#fn);                                                                             \
+        if (n == 0) return fmi2OK;                                                              \
+        core_log(COMP, 1, "%s: unknown value reference %u (no variables of this type)", #fn, vr[0]); \
+        return fmi2Error;                                                                       \
     }
 
 FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -56,7 +62,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
 #endif
     c = core_new(name, type == fmi2ModelExchange);
     if (!c) return NULL;
-    c->logger = cb ? (void *)cb->logger : NULL;
+    c->logger = cb ? (void (*)(void))cb->logger : NULL;
     c->env = cb ? cb->componentEnvironment : NULL;
     c->logging_on = logOn ? 1 : 0;
     return c;
@@ -105,13 +111,7 @@ FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    (void)v;
-    GUARD("fmi2GetInteger");
-    if (n == 0) return fmi2OK;
-    core_log(COMP, 1, "fmi2GetInteger: unknown value reference %u (the FMU has no Integer variables)", vr[0]);
-    return fmi2Error;
-}
+NO_VARS(fmi2GetInteger, fmi2Integer)
 
 FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
     size_t i;
@@ -124,13 +124,7 @@ FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference 
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
-    (void)v;
-    GUARD("fmi2GetString");
-    if (n == 0) return fmi2OK;
-    core_log(COMP, 1, "fmi2GetString: unknown value reference %u (the FMU has no String variables)", vr[0]);
-    return fmi2Error;
-}
+NO_VARS(fmi2GetString, fmi2String)
 
 FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     size_t i;
@@ -140,13 +134,7 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
-    (void)v;
-    GUARD("fmi2SetInteger");
-    if (n == 0) return fmi2OK;
-    core_log(COMP, 1, "fmi2SetInteger: unknown value reference %u (the FMU has no Integer variables)", vr[0]);
-    return fmi2Error;
-}
+NO_VARS(fmi2SetInteger, const fmi2Integer)
 
 FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
     size_t i;
@@ -156,40 +144,21 @@ FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference 
     return fmi2OK;
 }
 
-FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
-    (void)v;
-    GUARD("fmi2SetString");
-    if (n == 0) return fmi2OK;
-    core_log(COMP, 1, "fmi2SetString: unknown value reference %u (the FMU has no String variables)", vr[0]);
-    return fmi2Error;
-}
+NO_VARS(fmi2SetString, const fmi2String)
 
-/* FMU state: a heap copy of the snapshot; serialized form is the snapshot's bytes (magic + size checked). */
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) {
-    Snapshot *s;
     if (!c || !st) return fmi2Error;
-    s = *st ? (Snapshot *)*st : (Snapshot *)malloc(sizeof(Snapshot));
-    if (!s) return fmi2Error;
-    *s = COMP->s;
-    *st = s;
-    return fmi2OK;
+    return core_get_state(COMP, st) ? fmi2OK : fmi2Error;
 }
 
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) {
-    const Snapshot *s = (const Snapshot *)st;
-    if (!c || !s) return fmi2Error;
-    if (s->magic != CORE_MAGIC || s->size != sizeof(Snapshot)) {
-        core_log(COMP, 1, "fmi2SetFMUstate: not a state of this FMU");
-        return fmi2Error;
-    }
-    COMP->s = *s;
-    COMP->dirty = 1;
-    return fmi2OK;
+    if (!c) return fmi2Error;
+    return core_set_state(COMP, st, "fmi2SetFMUstate") ? fmi2OK : fmi2Error;
 }
 
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) {
     (void)c;
-    if (st && *st) { free(*st); *st = NULL; }
+    core_free_state(st);
     return fmi2OK;
 }
 
@@ -201,26 +170,13 @@ FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate 
 }
 
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte buf[], size_t size) {
-    if (!c || !st || size < sizeof(Snapshot)) return fmi2Error;
-    memcpy(buf, st, sizeof(Snapshot));
-    return fmi2OK;
+    if (!c) return fmi2Error;
+    return core_serialize(st, (unsigned char *)buf, size) ? fmi2OK : fmi2Error;
 }
 
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte buf[], size_t size, fmi2FMUstate *st) {
-    Snapshot tmp;
-    if (!c || !st || size != sizeof(Snapshot)) {
-        if (c) core_log(COMP, 1, "fmi2DeSerializeFMUstate: %u bytes is not a serialized state of this FMU", (unsigned)size);
-        return fmi2Error;
-    }
-    memcpy(&tmp, buf, sizeof tmp);
-    if (tmp.magic != CORE_MAGIC || tmp.size != sizeof(Snapshot)) {
-        core_log(COMP, 1, "fmi2DeSerializeFMUstate: not a serialized state of this FMU");
-        return fmi2Error;
-    }
-    if (!*st) *st = malloc(sizeof(Snapshot));
-    if (!*st) return fmi2Error;
-    memcpy(*st, &tmp, sizeof tmp);
-    return fmi2OK;
+    if (!c || !st) return fmi2Error;
+    return core_deserialize(COMP, (const unsigned char *)buf, size, st, "fmi2DeSerializeFMUstate") ? fmi2OK : fmi2Error;
 }
 
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference a[], size_t na,

@@ -34,7 +34,7 @@ static fmi3Instance instantiate(fmi3String name, fmi3String token, fmi3Boolean l
     }
     c = core_new(name, is_me);
     if (!c) return NULL;
-    c->logger = (void *)lg;
+    c->logger = (void (*)(void))lg;
     c->env = env;
     c->logging_on = logOn ? 1 : 0;
     return c;
@@ -209,30 +209,18 @@ FMI3_Export fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueRefe
 }
 
 FMI3_Export fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *st) {
-    Snapshot *s;
     if (!c || !st) return fmi3Error;
-    s = *st ? (Snapshot *)*st : (Snapshot *)malloc(sizeof(Snapshot));
-    if (!s) return fmi3Error;
-    *s = COMP->s;
-    *st = s;
-    return fmi3OK;
+    return core_get_state(COMP, st) ? fmi3OK : fmi3Error;
 }
 
 FMI3_Export fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState st) {
-    const Snapshot *s = (const Snapshot *)st;
-    if (!c || !s) return fmi3Error;
-    if (s->magic != CORE_MAGIC || s->size != sizeof(Snapshot)) {
-        core_log(COMP, 1, "fmi3SetFMUState: not a state of this FMU");
-        return fmi3Error;
-    }
-    COMP->s = *s;
-    COMP->dirty = 1;
-    return fmi3OK;
+    if (!c) return fmi3Error;
+    return core_set_state(COMP, st, "fmi3SetFMUState") ? fmi3OK : fmi3Error;
 }
 
 FMI3_Export fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *st) {
     (void)c;
-    if (st && *st) { free(*st); *st = NULL; }
+    core_free_state(st);
     return fmi3OK;
 }
 
@@ -244,26 +232,13 @@ FMI3_Export fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState s
 }
 
 FMI3_Export fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState st, fmi3Byte buf[], size_t size) {
-    if (!c || !st || size < sizeof(Snapshot)) return fmi3Error;
-    memcpy(buf, st, sizeof(Snapshot));
-    return fmi3OK;
+    if (!c) return fmi3Error;
+    return core_serialize(st, (unsigned char *)buf, size) ? fmi3OK : fmi3Error;
 }
 
 FMI3_Export fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte buf[], size_t size, fmi3FMUState *st) {
-    Snapshot tmp;
-    if (!c || !st || size != sizeof(Snapshot)) {
-        if (c) core_log(COMP, 1, "fmi3DeserializeFMUState: %u bytes is not a serialized state of this FMU", (unsigned)size);
-        return fmi3Error;
-    }
-    memcpy(&tmp, buf, sizeof tmp);
-    if (tmp.magic != CORE_MAGIC || tmp.size != sizeof(Snapshot)) {
-        core_log(COMP, 1, "fmi3DeserializeFMUState: not a serialized state of this FMU");
-        return fmi3Error;
-    }
-    if (!*st) *st = malloc(sizeof(Snapshot));
-    if (!*st) return fmi3Error;
-    memcpy(*st, &tmp, sizeof tmp);
-    return fmi3OK;
+    if (!c || !st) return fmi3Error;
+    return core_deserialize(COMP, (const unsigned char *)buf, size, st, "fmi3DeserializeFMUState") ? fmi3OK : fmi3Error;
 }
 
 #define NOT_PROVIDED(fn, ...)                                                               \

@@ -51,7 +51,7 @@ typedef struct Comp {
     char *name;
     int is_me, logging_on;
     void *env;
-    void *logger;
+    void (*logger)(void); /* the wrapper's logger callback, stored as a generic function pointer */
     void *alloc;
 } Comp;
 
@@ -346,6 +346,54 @@ done:
     memcpy(x, c->xa, NX * sizeof(double));
     c->s.time = t + h;
     c->dirty = 1;
+    return 1;
+}
+
+/* FMU state: a heap copy of the snapshot; the serialized form is the snapshot's bytes (magic + size checked). */
+static int core_get_state(Comp *c, void **st) {
+    Snapshot *s = *st ? (Snapshot *)*st : (Snapshot *)malloc(sizeof(Snapshot));
+    if (!s) return 0;
+    *s = c->s;
+    *st = s;
+    return 1;
+}
+
+static int core_check_snapshot(Comp *c, const Snapshot *s, const char *fn) {
+    if (s->magic != CORE_MAGIC || s->size != sizeof(Snapshot)) {
+        core_log(c, 1, "%s: not a state of this FMU", fn);
+        return 0;
+    }
+    return 1;
+}
+
+static int core_set_state(Comp *c, const void *st, const char *fn) {
+    if (!st || !core_check_snapshot(c, (const Snapshot *)st, fn)) return 0;
+    c->s = *(const Snapshot *)st;
+    c->dirty = 1;
+    return 1;
+}
+
+static void core_free_state(void **st) {
+    if (st && *st) { free(*st); *st = NULL; }
+}
+
+static int core_serialize(const void *st, unsigned char *buf, size_t size) {
+    if (!st || size < sizeof(Snapshot)) return 0;
+    memcpy(buf, st, sizeof(Snapshot));
+    return 1;
+}
+
+static int core_deserialize(Comp *c, const unsigned char *buf, size_t size, void **st, const char *fn) {
+    Snapshot tmp;
+    if (size != sizeof(Snapshot)) {
+        core_log(c, 1, "%s: %u bytes is not a serialized state of this FMU", fn, (unsigned)size);
+        return 0;
+    }
+    memcpy(&tmp, buf, sizeof tmp);
+    if (!core_check_snapshot(c, &tmp, fn)) return 0;
+    if (!*st) *st = malloc(sizeof(Snapshot));
+    if (!*st) return 0;
+    memcpy(*st, &tmp, sizeof tmp);
     return 1;
 }
 

@@ -27,6 +27,18 @@ def unit_definitions(layout: Layout, indent: str = "  ") -> str:
     return "\n".join(lines) + "\n"
 
 
+def causality_attrs(kind: str, continuous: bool) -> str:
+    """causality/variability/initial of a layout slot (the same in FMI 2 and 3)."""
+    return {
+        "parameter": 'causality="parameter" variability="tunable"',
+        "solver": 'causality="parameter" variability="tunable"',
+        "input": 'causality="input" variability="continuous"',
+        "output": 'causality="output" variability="continuous" initial="calculated"',
+        "state": f'causality="local" variability="{"continuous" if continuous else "discrete"}" initial="exact"',
+        "derivative": 'causality="local" variability="continuous" initial="calculated"',
+    }[kind]
+
+
 def _unit_attr(var) -> str:
     return f" unit={q(var.unit)}" if var.unit and var.unit != "1" else ""
 
@@ -60,17 +72,7 @@ def model_description(layout: Layout, guid: str, sources: list[str], timestamp: 
         index[s.vr] = i
         v = s.var
         desc = f" description={q(v.description)}" if v.description else ""
-        if s.kind in ("parameter", "solver"):
-            attrs = 'causality="parameter" variability="tunable"'
-        elif s.kind == "input":
-            attrs = 'causality="input" variability="continuous"'
-        elif s.kind == "output":
-            attrs = 'causality="output" variability="continuous" initial="calculated"'
-        elif s.kind == "state":
-            var = "continuous" if spec.continuous else "discrete"
-            attrs = f'causality="local" variability="{var}" initial="exact"'
-        else:
-            attrs = 'causality="local" variability="continuous" initial="calculated"'
+        attrs = causality_attrs(s.kind, spec.continuous)
         body += f'    <!-- index {i} -->\n    <ScalarVariable name={q(v.name)} valueReference="{s.vr}" {attrs}{desc}>\n'
         if v.type == "Boolean":
             body += f'      <Boolean start="{"true" if v.start else "false"}"/>\n'

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from xml.sax.saxutils import quoteattr as q
 
-from .fmi2 import GENERATION_TOOL, _unit_attr, fmt, unit_definitions
+from .fmi2 import GENERATION_TOOL, _unit_attr, causality_attrs, fmt, unit_definitions
 from .layout import Layout
 
 
@@ -30,16 +30,7 @@ def model_description(layout: Layout, guid: str, sources: list[str], timestamp: 
     for s in layout.all:
         v = s.var
         desc = f" description={q(v.description)}" if v.description else ""
-        if s.kind in ("parameter", "solver"):
-            attrs = 'causality="parameter" variability="tunable"'
-        elif s.kind == "input":
-            attrs = 'causality="input" variability="continuous"'
-        elif s.kind == "output":
-            attrs = 'causality="output" variability="continuous" initial="calculated"'
-        elif s.kind == "state":
-            attrs = f'causality="local" variability="{"continuous" if spec.continuous else "discrete"}" initial="exact"'
-        else:
-            attrs = 'causality="local" variability="continuous" initial="calculated"'
+        attrs = causality_attrs(s.kind, spec.continuous)
         if v.type == "Boolean":
             out += (f'    <Boolean name={q(v.name)} valueReference="{s.vr}" {attrs}{desc}'
                     f' start="{"true" if v.start else "false"}"/>\n')
