@@ -3,7 +3,9 @@ like a real one, run through the co-simulation master and logged in the lab's CS
 
 Pieces (each a slave; the master steps them at 1 ms, which is also the logging rate of 1000 Hz):
 
-``ref``   reference displacement x_ref (m): a `SineSignal` of the protocol.
+The reference displacement x_ref (m) of the protocol and, for feed-forward runs, the command ``v_ff`` are sampled
+inputs of the master (one value per step, held over the step).
+
 ``plant`` the ``hifij`` actuator FMU (FMI 2.0 CS) with its **inner loop off** (``inner_loop = false``): the rig's
           P loop is modelled outside the FMU because the quantization of the channels sits inside that loop, and
           the FMU's built-in loop works on the exact, continuous x. Input ``u_valve`` (V), output ``x`` (m).
@@ -12,7 +14,6 @@ Pieces (each a slave; the master steps them at 1 ms, which is also the logging r
           error in volts times the P gain 4.0 (Eq. 8), D/A of the command, clipped to +-10 V. All three channels
           are quantized with 16 bits over +-10 V (LSB = 20 V / 2^16 = 0.305 mV). With ``feedforward = 1`` the P loop
           is bypassed: the command is the input ``v_ff`` (D/A quantized and clipped the same way).
-``ff``    (feed-forward runs only) the predicted command as a `TableSignal`.
 
 Signal levels (documented choices; the paper gives none besides the 16-bit ADC):
 
@@ -164,44 +165,33 @@ def run_rig(amplitude_mm: float, frequency_hz: float, duration: float, seed: int
     """
     from ..cosim.fmu_slave import FMUSlave
     from ..cosim.master import Master
-    from ..cosim.signals import SineSignal, TableSignal
 
     if not duration > 0 or not frequency_hz > 0:
         raise InputError(f"duration and frequency must be > 0, got {duration}, {frequency_hz}")
     n = int(round(duration / DT))
+    t = np.arange(n + 1) * DT
     fmu = Path(fmu) if fmu is not None else rig_fmu()
     slaves = {
-        "ref": SineSignal("ref", {"amplitude": 1e-3 * amplitude_mm, "frequency": frequency_hz}),
         "plant": FMUSlave(fmu, "plant", parameters={"inner_loop": False}),
         "lvdt": LVDTSensor("lvdt", {"seed": int(seed), **(sensor or {})}),
         "ctrl": RigController("ctrl", {"feedforward": int(v_ff is not None)}),
     }
-    connections = [("ref.y", "ctrl.x_ref"), ("plant.x", "lvdt.x"), ("lvdt.v_analog", "ctrl.v_fdbk_analog"),
-                   ("ctrl.v_cmd", "plant.u_valve")]
+    connections = [("plant.x", "lvdt.x"), ("lvdt.v_analog", "ctrl.v_fdbk_analog"), ("ctrl.v_cmd", "plant.u_valve")]
+    inputs = {"ctrl.x_ref": 1e-3 * amplitude_mm * np.sin(2 * np.pi * frequency_hz * t)}
     if v_ff is not None:
         v_ff = np.asarray(v_ff, dtype=float)
         if v_ff.shape != (n + 1,):
             raise InputError(f"v_ff must hold {n + 1} samples (one per {DT} s over {duration} s), got {v_ff.shape}")
-        # held from half a step before each sample so that rounding of the master's time cannot pick the
-        # previous sample
-        t_tab = np.arange(n + 1) * DT - 0.5 * DT
-        t_tab[0] = 0.0
-        slaves["ff"] = TableSignal("ff", {"time": t_tab.tolist(), "value": v_ff.tolist()})
-        connections.append(("ff.y", "ctrl.v_ff"))
+        inputs["ctrl.v_ff"] = v_ff
     record = ["ctrl.x_ref_mm", "ctrl.v_ref", "ctrl.v_fdbk", "ctrl.v_cmd", "plant.x"]
     master = Master(slaves, connections, step=DT, algorithm="gauss-seidel")
-    try:
-        res = master.run(n * DT, record=record)
-    finally:
-        for s in slaves.values():
-            s.close()
-    t = np.asarray(res.time, dtype=float)
+    res = master.run(n * DT, inputs=inputs, record=record)
     m = {"sample_rate_hz": 1.0 / DT, "disp_per_volt_mm": DISP_PER_VOLT_MM, "p_gain": P_GAIN,
          "amplitude_mm": float(amplitude_mm), "frequency_hz": float(frequency_hz),
          "source": "virtual rig (lsffc_cosim.paper.rig)", "seed": int(seed),
          "mode": "feedforward" if v_ff is not None else "p-loop"}
     m.update(meta or {})
-    log = RigLog(time=np.round(t / DT) * DT, v_ref=np.asarray(res["ctrl.v_ref"], float),
+    log = RigLog(time=t, v_ref=np.asarray(res["ctrl.v_ref"], float),
                  v_fdbk=np.asarray(res["ctrl.v_fdbk"], float), v_cmd=np.asarray(res["ctrl.v_cmd"], float),
                  x_ref_mm=np.asarray(res["ctrl.x_ref_mm"], float), meta=m)
     return RigRun(log=log, x_true_m=np.asarray(res["plant.x"], float))

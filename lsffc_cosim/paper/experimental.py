@@ -1,0 +1,630 @@
+"""Paper §4.3 (experimental study) on the virtual P-controlled rig, or on a laboratory's own logs.
+
+Pipeline, each step a plain value handed to the next:
+
+1. **Logs** (Table 5, Data #1-20: sinusoids 0.5 Hz at 10-150 mm, 1 Hz at 10-100 mm, 2 and 3 Hz at 10-40 mm). By
+   default the virtual rig (`lsffc_cosim.paper.rig`) runs every protocol through the co-simulation master and
+   writes ``OUT/logs/dataNN.csv`` in the lab format of `lsffc_cosim.paper.logs`; with ``log_dir`` the files
+   ``dataNN.csv`` found there are used instead. Either way the study reads the logs back through the same
+   validating reader. Record lengths (ours; the paper gives none): 8 cycles at 0.5 Hz, 10 at 1 Hz, 20 at 2 Hz,
+   30 at 3 Hz (16, 10, 10, 10 s).
+2. **Filtering** (`lsffc_cosim.paper.filtering`): the first cycle (start-up of the P loop) is dropped, the rest is
+   cut to whole cycles and band-passed 0.1-10 Hz with zero phase (periodic extension).
+3. **LS-SVM Models 1-8** (Table 6) predict the filtered command (input) voltage from the filtered feedback voltage.
+   Input layer: the feedback voltage, its derivative (backward difference) and ``n`` stop operators of it, ``n``
+   the "number of neurons" of Table 6 (thresholds by Eq. 6). The paper also lists the input voltage and its
+   derivative; in a P-loop log the input (command) voltage is the target itself, and the reference voltage fixes
+   it exactly by Eq. 8 (``v_cmd = 4 (v_ref - v_fdbk)``), so neither can enter a model that has to run without the
+   loop (feed-forward): we leave both out and say so. Kernel and neurons as in Table 6; gamma (and sigma^2 for RBF)
+   by CSA + Nelder-Mead on 10-fold blocked CV (`lsffc_cosim.learning`).
+4. **Table 7**: every model tested on the records of its frequency; max |NE| (Eq. 7, normalized by the filtered
+   reference command) over the steady state (`metrics.steady_state_mask`: two cycles after the window start,
+   i.e. from the third cycle of the record on). Also against the raw (unfiltered) logged command.
+5. **Sensitivity** (paper §4.3.1): kernel (Model 2 linear vs Model 8 RBF, Fig. 20) and neurons (Models 5, 6, 2, 7
+   with 10, 50, 100, 150 stop operators, Fig. 21), with fit time, batch prediction time and streaming step time.
+6. **Feed-forward on the rig** (rig only): each Table 7 model turns the desired trajectory (the protocol's
+   reference on the 15 mm/V scale) into a command that goes straight to the valve, P loop bypassed; NE of the
+   LVDT feedback (and of the true displacement) against the reference over the steady state. The actuator
+   without specimen is an integrator, so any start-up or bias error stays as an offset; protocols faster than
+   the actuator's nominal 0.5 m/s cannot be tracked at all (flagged in the table).
+
+Table 6 of the paper lists Data #14 as 80 mm and Data #20 as 80 mm, which contradicts Table 5 (Data #14 = 100 mm
+at 1 Hz; Data #20 = 40 mm at 3 Hz, the only amplitudes run at 3 Hz); we follow the data numbers (Table 5).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..progress import Progress, log
+from . import filtering
+from .logs import RigLog, find_logs, log_filename, read_log, write_log
+from .metrics import max_steady_ne_pct
+
+# Table 5: data number -> (frequency Hz, amplitude mm)
+PROTOCOLS: dict[int, tuple[float, float]] = {}
+for _i, _a in enumerate([10, 20, 40, 60, 80, 100, 120, 150]):
+    PROTOCOLS[1 + _i] = (0.5, float(_a))
+for _i, _a in enumerate([10, 20, 40, 60, 80, 100]):
+    PROTOCOLS[9 + _i] = (1.0, float(_a))
+for _i, _a in enumerate([10, 20, 40]):
+    PROTOCOLS[15 + _i] = (2.0, float(_a))
+    PROTOCOLS[18 + _i] = (3.0, float(_a))
+
+CYCLES = {0.5: 8, 1.0: 10, 2.0: 20, 3.0: 30}
+CYCLES_QUICK = {0.5: 4, 1.0: 5, 2.0: 6, 3.0: 9}
+SKIP_CYCLES = 1.0        #: start-up cycles dropped before filtering
+STEADY_SKIP_CYCLES = 2.0  #: further cycles left out of the steady state (metrics.steady_state_mask)
+FF_SKIP = SKIP_CYCLES + STEADY_SKIP_CYCLES  #: feed-forward records start at t = 0: same steady state
+NOMINAL_MAX_SPEED = 0.5   #: m/s, HIFI-J (paper §4.3)
+TARGET_PCT = 3.0
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    number: int
+    train: tuple[int, ...]
+    n_neurons: int
+    kernel: str
+    tests: tuple[int, ...]
+    in_table7: bool
+
+
+MODELS: dict[int, ModelSpec] = {
+    1: ModelSpec(1, (3, 8), 100, "linear", (4, 5, 6, 7, 8), True),
+    2: ModelSpec(2, (9, 14), 100, "linear", (9, 10, 11, 12, 13, 14), True),
+    3: ModelSpec(3, (15, 17), 100, "linear", (15, 16, 17), True),
+    4: ModelSpec(4, (18, 20), 100, "linear", (18, 19, 20), True),
+    5: ModelSpec(5, (9, 14), 10, "linear", (9, 10, 11, 12, 13, 14), False),
+    6: ModelSpec(6, (9, 14), 50, "linear", (9, 10, 11, 12, 13, 14), False),
+    7: ModelSpec(7, (9, 14), 150, "linear", (9, 10, 11, 12, 13, 14), False),
+    8: ModelSpec(8, (9, 14), 100, "rbf", (9, 10, 11, 12, 13, 14), False),
+}
+
+# Table 7 of the paper: (model, data) -> max steady normalized error (%); per-model means
+PAPER_TABLE7 = {(1, 4): 9.6, (1, 5): 4.54, (1, 6): 2.45, (1, 7): 4.26, (1, 8): 0.37,
+                (2, 9): 3.29, (2, 10): 8.59, (2, 11): 5.26, (2, 12): 5.07, (2, 13): 11.29, (2, 14): 0.42,
+                (3, 15): 1.86, (3, 16): 12.85, (3, 17): 1.04,
+                (4, 18): 6.1, (4, 19): 3.27, (4, 20): 0.81}
+PAPER_MEANS = {1: 4.24, 2: 5.65, 3: 5.25, 4: 3.4}
+
+
+@dataclass
+class Record:
+    """One log, cut to whole cycles and filtered. Arrays cover ``window`` of the log."""
+
+    data: int
+    frequency_hz: float
+    amplitude_mm: float
+    log: RigLog
+    window: slice
+    t: np.ndarray
+    v_fdbk: np.ndarray
+    v_cmd: np.ndarray
+    v_fdbk_raw: np.ndarray
+    v_cmd_raw: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.frequency_hz
+
+
+# ---------------------------------------------------------------------------------------------------- logs
+def record_duration(frequency_hz: float, quick: bool = False) -> float:
+    cycles = (CYCLES_QUICK if quick else CYCLES)[frequency_hz]
+    return cycles / frequency_hz
+
+
+def acquire_rig_logs(log_dir: Path, datasets, quick: bool = False, seed: int = 0, progress: bool = True,
+                     fmu=None) -> dict[int, Path]:
+    """Run the Table 5 protocols on the virtual rig and write one lab-format log per data set."""
+    from .rig import rig_fmu, run_rig
+
+    fmu = fmu or rig_fmu()
+    datasets = list(datasets)
+    bar = Progress(len(datasets), "[experimental] rig: Table 5 protocols", enabled=progress)
+    paths = {}
+    for i, d in enumerate(datasets):
+        f, a = PROTOCOLS[d]
+        run = run_rig(a, f, record_duration(f, quick), seed=seed + d, fmu=fmu,
+                      meta={"dataset": d, "protocol": f"Table 5, Data #{d}"})
+        paths[d] = write_log(Path(log_dir) / log_filename(d), run.log)
+        bar.update(i + 1, f"Data #{d}")
+    bar.close()
+    return paths
+
+
+def prepare_record(data: int, log: RigLog) -> Record:
+    """Cut a log to whole cycles after the start-up cycle and band-pass it (see the module docstring)."""
+    f = log.meta.get("frequency_hz")
+    a = log.meta.get("amplitude_mm")
+    if not isinstance(f, float):
+        if data not in PROTOCOLS:
+            raise InputError(f"{log.source}: no metadata frequency_hz and Data #{data} is not in Table 5")
+        f = PROTOCOLS[data][0]
+    if not isinstance(a, float):
+        a = PROTOCOLS.get(data, (None, float("nan")))[1]
+    fs = log.sample_rate_hz
+    if fs < 4 * filtering.BAND_HZ[1]:
+        raise InputError(f"{log.source}: sample rate {fs:.6g} Hz is too low for the 10 Hz band edge (need >= 40 Hz)")
+    try:
+        w = filtering.whole_cycle_window(len(log.time), fs, f, SKIP_CYCLES)
+    except InputError as exc:
+        raise InputError(f"{log.source}: {exc}") from None
+    if (w.stop - w.start) < (STEADY_SKIP_CYCLES + 1) * fs / f - 1:
+        raise InputError(f"{log.source}: {len(log.time) / fs:.3g} s hold fewer than "
+                         f"{SKIP_CYCLES + STEADY_SKIP_CYCLES + 1:g} cycles of {f:g} Hz")
+    cs = fs / f
+    return Record(data=data, frequency_hz=float(f), amplitude_mm=float(a), log=log, window=w, t=log.time[w],
+                  v_fdbk=filtering.bandpass(log.v_fdbk[w], fs, cycle_samples=cs),
+                  v_cmd=filtering.bandpass(log.v_cmd[w], fs, cycle_samples=cs),
+                  v_fdbk_raw=log.v_fdbk[w], v_cmd_raw=log.v_cmd[w])
+
+
+# ---------------------------------------------------------------------------------------------------- models
+def make_model(spec: ModelSpec, quick: bool = False, seed: int = 0):
+    from ..learning.inverse import InverseHysteresisModel
+
+    kw = {}
+    if spec.kernel == "rbf":
+        # dual tuning on every k-th row, then a Nystrom fit (the learning core's fast path)
+        kw = {"tune_max_samples": 400, "n_components": 300} if quick else {"tune_max_samples": 1500}
+    return InverseHysteresisModel(n_operators=spec.n_neurons, kernel=spec.kernel, derivative="backward", lags=0,
+                                  tune=True, cost="cv", folds=10, blocked=True, clip_output=True, clip_margin=0.2,
+                                  random_state=seed, **kw)
+
+
+def _predict(model, x, dt):
+    from ..learning.inverse import OutOfRangeWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", OutOfRangeWarning)
+        v = model.predict(x, dt, exact=False)
+    return np.asarray(v), any(issubclass(w.category, OutOfRangeWarning) for w in caught)
+
+
+def _step_time_us(model, x, n=400) -> float:
+    model.reset()
+    t0 = time.perf_counter()
+    for k in range(min(n, x.size)):
+        model.step(float(x[k]))
+    el = time.perf_counter() - t0
+    model.reset()
+    return 1e6 * el / min(n, x.size)
+
+
+# ---------------------------------------------------------------------------------------------------- study
+def run_experimental_study(out_dir, log_dir=None, quick: bool = False, progress: bool = True,
+                           seed: int = 0) -> dict:
+    """The whole §4.3 study into ``out_dir`` (see the module docstring); returns the summary dict.
+
+    Writes ``table7.md``, ``table7.csv``, ``fig15_*.png`` ... ``fig24_*.png`` (+ ``fig25_feedforward.png`` on the
+    rig), ``summary.json``, and on the rig the generated logs under ``logs/``.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        threadpool_limits = None
+    # the LS-SVM solves are many small dense systems: one BLAS thread is several times faster on a shared machine
+    if threadpool_limits is not None:
+        with threadpool_limits(1):
+            return _run(out_dir, log_dir, quick, progress, seed)
+    return _run(out_dir, log_dir, quick, progress, seed)
+
+
+def _run(out_dir, log_dir, quick, progress, seed) -> dict:
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    source = "virtual rig" if log_dir is None else f"logs in {log_dir}"
+
+    # 1. logs ------------------------------------------------------------------------------------------
+    if log_dir is None:
+        fmu = _rig_fmu()
+        out.mkdir(parents=True, exist_ok=True)
+        paths = acquire_rig_logs(out / "logs", sorted(PROTOCOLS), quick=quick, seed=seed, progress=progress,
+                                 fmu=fmu)
+    else:
+        paths = find_logs(log_dir)
+        fmu = None
+    records: dict[int, Record] = {}
+    for d, p in sorted(paths.items()):
+        records[d] = prepare_record(d, read_log(p))
+    log(f"[experimental] {len(records)} logs read and filtered ({source})", progress)
+
+    models = [m for m in MODELS.values() if all(d in records for d in m.train)]
+    skipped = [m.number for m in MODELS.values() if m not in models]
+    if not models:
+        need = sorted({d for m in MODELS.values() for d in m.train})
+        raise InputError(f"{log_dir}: no model can be trained: none of Table 6's training pairs is complete "
+                         f"(training logs: {', '.join(log_filename(d) for d in need)})")
+    out.mkdir(parents=True, exist_ok=True)
+    dt = float(np.median([r.log.dt for r in records.values()]))
+    if any(abs(r.log.dt - dt) > 1e-9 * dt for r in records.values()):
+        raise InputError(f"{log_dir}: the logs have different sample rates; the models need one")
+
+    # 2-5. models, Table 7, sensitivity -----------------------------------------------------------------
+    rows, model_info, fitted, predictions = [], [], {}, {}
+    bar = Progress(len(models), "[experimental] LS-SVM models (Table 6)", enabled=progress)
+    for i, spec in enumerate(models):
+        train = [records[d] for d in spec.train]
+        model = make_model(spec, quick, seed)
+        t0 = time.perf_counter()
+        model.fit([r.v_fdbk for r in train], [r.v_cmd for r in train], dt)
+        fit_s = time.perf_counter() - t0
+        fitted[spec.number] = model
+        pred_s, n_pred = 0.0, 0
+        for d in spec.tests:
+            if d not in records:
+                continue
+            r = records[d]
+            t0 = time.perf_counter()
+            v, extrapolated = _predict(model, r.v_fdbk, dt)
+            pred_s += time.perf_counter() - t0
+            n_pred += v.size
+            predictions[(spec.number, d)] = v
+            ne = max_steady_ne_pct(r.t, r.v_cmd, v, r.period, STEADY_SKIP_CYCLES)
+            ne_raw = max_steady_ne_pct(r.t, r.v_cmd_raw, v, r.period, STEADY_SKIP_CYCLES)
+            rows.append({"model": spec.number, "test": d, "in_table7": spec.in_table7,
+                         "frequency_hz": r.frequency_hz, "amplitude_mm": r.amplitude_mm,
+                         "trained_on": d in spec.train, "lssvm_max_steady_ne_pct": round(ne, 4),
+                         "lssvm_max_steady_ne_raw_pct": round(ne_raw, 4),
+                         "paper_max_steady_ne_pct": PAPER_TABLE7.get((spec.number, d)),
+                         "extrapolated": bool(extrapolated)})
+        nes = [rw["lssvm_max_steady_ne_pct"] for rw in rows if rw["model"] == spec.number]
+        model_info.append({
+            "model": spec.number, "training_data": list(spec.train), "n_neurons": spec.n_neurons,
+            "kernel": spec.kernel, "in_table7": spec.in_table7, "gamma": model.gamma_,
+            "sigma2": model.sigma2_ if spec.kernel == "rbf" else None, "solver": model.solver_,
+            "n_training_samples": int(sum(r.v_fdbk.size for r in train)),
+            "fit_s": round(fit_s, 3), "predict_us_per_sample": round(1e6 * pred_s / max(n_pred, 1), 3),
+            "step_us": round(_step_time_us(model, train[0].v_fdbk), 2),
+            "mean_ne_pct": round(float(np.mean(nes)), 4) if nes else None,
+            "max_ne_pct": round(float(np.max(nes)), 4) if nes else None,
+            "paper_mean_ne_pct": PAPER_MEANS.get(spec.number)})
+        bar.update(i + 1, f"Model {spec.number} fit {fit_s:.1f} s")
+    bar.close()
+
+    # 6. feed-forward on the rig ------------------------------------------------------------------------
+    if fmu is not None:
+        _feedforward(rows, fitted, records, fmu, quick, seed, progress)
+
+    # reports -------------------------------------------------------------------------------------------
+    t7 = [r for r in rows if r["in_table7"]]
+    worst = max((r["lssvm_max_steady_ne_pct"] for r in t7), default=None)
+    summary = {
+        "study": "paper section 4.3 (experimental)", "source": source, "quick": bool(quick), "seed": seed,
+        "rows": rows, "models": model_info, "skipped_models": skipped,
+        "sensitivity": _sensitivity(model_info, rows),
+        "targets": {"target_pct": TARGET_PCT, "models_1_4_max_steady_ne_pct": worst,
+                    "met": (worst is not None and worst <= TARGET_PCT and
+                            all(m in fitted for m in (1, 2, 3, 4)))},
+        "config": {"cycles": CYCLES_QUICK if quick else CYCLES, "skip_cycles": SKIP_CYCLES,
+                   "steady_skip_cycles": STEADY_SKIP_CYCLES, "band_hz": list(filtering.BAND_HZ),
+                   "filter_orders": [filtering.ORDER_LOW_EDGE, filtering.ORDER_HIGH_EDGE],
+                   "sample_rate_hz": round(1.0 / dt, 6),
+                   "input_layer": "feedback voltage, its backward derivative, n stop operators of it"},
+    }
+    summary["elapsed_s"] = round(time.perf_counter() - t_start, 1)
+    _write_tables(out, summary)
+    _write_figures(out, summary, records, predictions, progress)
+    summary["elapsed_s"] = round(time.perf_counter() - t_start, 1)
+    _write_json(out / "summary.json", summary)
+    log(f"[experimental] done in {summary['elapsed_s']:.1f} s: {out / 'table7.md'}", progress)
+    return _jsonable(summary)
+
+
+def _rig_fmu():
+    from .rig import rig_fmu
+
+    return rig_fmu()
+
+
+def _feedforward(rows, fitted, records, fmu, quick, seed, progress):
+    from .rig import DISP_PER_VOLT_MM, run_rig
+
+    todo = [r for r in rows if r["in_table7"]]
+    bar = Progress(len(todo), "[experimental] feed-forward on the rig", enabled=progress)
+    for i, row in enumerate(todo):
+        d, model = row["test"], fitted[row["model"]]
+        f, a = records[d].frequency_hz, records[d].amplitude_mm
+        duration = record_duration(f, quick) if f in CYCLES else records[d].log.time[-1]
+        n = int(round(duration / 1e-3))
+        t = np.arange(n + 1) * 1e-3
+        v_des = a * np.sin(2 * np.pi * f * t) / DISP_PER_VOLT_MM
+        v_ff, _ = _predict(model, v_des, 1e-3)
+        run = run_rig(a, f, duration, seed=seed + 100 + d, v_ff=v_ff, fmu=fmu,
+                      meta={"dataset": d, "protocol": f"feed-forward, Model {row['model']}"})
+        x_meas_mm = run.log.v_fdbk * DISP_PER_VOLT_MM
+        x_ref_mm = run.log.x_ref_mm
+        row["ff_max_steady_ne_pct"] = round(max_steady_ne_pct(t, x_ref_mm, x_meas_mm, 1 / f, FF_SKIP), 4)
+        row["ff_true_max_steady_ne_pct"] = round(
+            max_steady_ne_pct(t, x_ref_mm, 1e3 * run.x_true_m, 1 / f, FF_SKIP), 4)
+        row["ff_mean_offset_mm"] = round(float(np.mean((x_meas_mm - x_ref_mm)[t >= FF_SKIP / f])), 4)
+        row["peak_speed_m_s"] = round(2 * np.pi * f * a * 1e-3, 4)
+        row["beyond_nominal_speed"] = bool(row["peak_speed_m_s"] > NOMINAL_MAX_SPEED)
+        row["_ff"] = (t, x_ref_mm, x_meas_mm, v_ff)
+        bar.update(i + 1, f"Model {row['model']} Data #{d}")
+    bar.close()
+
+
+def _sensitivity(model_info, rows) -> dict:
+    by = {m["model"]: m for m in model_info}
+
+    def ne(model, data):
+        for r in rows:
+            if r["model"] == model and r["test"] == data:
+                return r["lssvm_max_steady_ne_pct"]
+        return None
+
+    kernel = [{"model": m, "kernel": by[m]["kernel"], "fit_s": by[m]["fit_s"], "step_us": by[m]["step_us"],
+               "ne_trained_pct": [ne(m, 9), ne(m, 14)], "ne_data10_pct": ne(m, 10), "mean_ne_pct": by[m]["mean_ne_pct"]}
+              for m in (2, 8) if m in by]
+    neurons = [{"model": m, "n_neurons": by[m]["n_neurons"], "fit_s": by[m]["fit_s"], "step_us": by[m]["step_us"],
+                "predict_us_per_sample": by[m]["predict_us_per_sample"],
+                "ne_data9_pct": ne(m, 9), "ne_data14_pct": ne(m, 14), "mean_ne_pct": by[m]["mean_ne_pct"]}
+               for m in (5, 6, 2, 7) if m in by]
+    return {"kernel": kernel, "neurons": neurons}
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(_jsonable(obj), indent=2))
+    os.replace(tmp, path)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items() if not str(k).startswith("_")}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+# ---------------------------------------------------------------------------------------------------- reports
+def _fmt(v, nd=2):
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+CSV_COLUMNS = ["model", "test", "in_table7", "amplitude_mm", "frequency_hz", "trained_on", "paper_max_steady_ne_pct",
+               "lssvm_max_steady_ne_pct", "lssvm_max_steady_ne_raw_pct", "ff_max_steady_ne_pct",
+               "ff_true_max_steady_ne_pct", "ff_mean_offset_mm", "peak_speed_m_s", "beyond_nominal_speed",
+               "extrapolated"]
+
+
+def _write_tables(out: Path, summary: dict) -> None:
+    rows = summary["rows"]
+    buf = [",".join(CSV_COLUMNS)]
+    for r in rows:
+        buf.append(",".join("" if r.get(c) is None else str(r.get(c)) for c in CSV_COLUMNS))
+    _write_text(out / "table7.csv", "\n".join(buf) + "\n")
+
+    ff = any("ff_max_steady_ne_pct" in r for r in rows)
+    md = ["# Table 7 (paper section 4.3): normalized errors of the trained models", "",
+          f"Source: {summary['source']}{' (quick configuration)' if summary['quick'] else ''}. "
+          "LS-SVM columns: max |NE| (Eq. 7) of the predicted command (input) voltage against the filtered logged "
+          "command (and against the raw logged command), over the steady state (from the third cycle of the record "
+          "on). Feed-forward: the model's command sent straight to the valve of the rig, P loop bypassed; max |NE| "
+          "of the LVDT displacement against the reference over the same steady state.", ""]
+    head = "| Model | Test data | Amp (mm) | Freq (Hz) | Paper (%) | Ours LS-SVM (%) | Ours vs raw (%) |"
+    sep = "|---|---|---|---|---|---|---|"
+    if ff:
+        head += " Feed-forward on rig (%) | Peak speed (m/s) |"
+        sep += "---|---|"
+    md += [head, sep]
+    for m in (1, 2, 3, 4):
+        mr = [r for r in rows if r["model"] == m]
+        if not mr:
+            continue
+        for r in mr:
+            line = (f"| Model {m} | Data #{r['test']}{' (trained)' if r['trained_on'] else ''} | "
+                    f"{_fmt(r['amplitude_mm'], 0)} | {_fmt(r['frequency_hz'], 1)} | {_fmt(r['paper_max_steady_ne_pct'])} | "
+                    f"{_fmt(r['lssvm_max_steady_ne_pct'])} | {_fmt(r['lssvm_max_steady_ne_raw_pct'])} |")
+            if ff:
+                speed = _fmt(r.get("peak_speed_m_s"))
+                if r.get("beyond_nominal_speed"):
+                    speed += " (> 0.5 nominal)"
+                line += f" {_fmt(r.get('ff_max_steady_ne_pct'))} | {speed} |"
+            md.append(line)
+        info = next(i for i in summary["models"] if i["model"] == m)
+        line = f"| **Model {m} mean** | | | | {_fmt(info['paper_mean_ne_pct'])} | **{_fmt(info['mean_ne_pct'])}** | |"
+        if ff:
+            vals = [r["ff_max_steady_ne_pct"] for r in mr if r.get("ff_max_steady_ne_pct") is not None]
+            line += f" {_fmt(float(np.mean(vals)) if vals else None)} | |"
+        md.append(line)
+    tg = summary["targets"]
+    md += ["", f"Target: max steady NE <= {tg['target_pct']:g} % on every test set of Models 1-4 "
+               f"(paper: up to 12.85 %, means 3.4-5.65 %). Ours: max {_fmt(tg['models_1_4_max_steady_ne_pct'])} % "
+               f"-> {'met' if tg['met'] else 'NOT met'}.", ""]
+    sens = summary["sensitivity"]
+    if sens["kernel"]:
+        md += ["## Kernel sensitivity (Model 2 linear vs Model 8 RBF, Fig. 20)", "",
+               "| Model | Kernel | NE Data #9 (trained) (%) | NE Data #14 (trained) (%) | NE Data #10 (%) | "
+               "Mean NE Data #9-14 (%) | Fit (s) | Step (us) |", "|---|---|---|---|---|---|---|---|"]
+        for k in sens["kernel"]:
+            md.append(f"| {k['model']} | {k['kernel']} | {_fmt(k['ne_trained_pct'][0])} | {_fmt(k['ne_trained_pct'][1])} | "
+                      f"{_fmt(k['ne_data10_pct'])} | {_fmt(k['mean_ne_pct'])} | {_fmt(k['fit_s'])} | {_fmt(k['step_us'], 1)} |")
+        md += ["", "Paper: the RBF model fits its training data more closely but predicts other excitations worse; "
+                   "compare the columns above (ours may disagree).", ""]
+    if sens["neurons"]:
+        md += ["## Neuron sensitivity (Models 5, 6, 2, 7: 10, 50, 100, 150 stop operators, Fig. 21)", "",
+               "| Model | Neurons | NE Data #9 (%) | NE Data #14 (%) | Mean NE Data #9-14 (%) | Fit (s) | "
+               "Predict (us/sample) | Step (us) |", "|---|---|---|---|---|---|---|---|"]
+        for k in sens["neurons"]:
+            md.append(f"| {k['model']} | {k['n_neurons']} | {_fmt(k['ne_data9_pct'])} | {_fmt(k['ne_data14_pct'])} | "
+                      f"{_fmt(k['mean_ne_pct'])} | {_fmt(k['fit_s'])} | {_fmt(k['predict_us_per_sample'], 3)} | "
+                      f"{_fmt(k['step_us'], 1)} |")
+        md += ["", "Paper: 10 neurons overshoot, 50 and 100 agree with the reference, more neurons add high-frequency "
+                   "error and cost; 100 chosen. Fit time includes the CSA + Nelder-Mead tuning.", ""]
+    md += ["## Models", "", "| Model | Training data | Neurons | Kernel | gamma | sigma^2 | Solver | Training samples | "
+           "Fit (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    for i in summary["models"]:
+        sigma2 = "-" if i["sigma2"] is None else f"{i['sigma2']:.4g}"
+        train = ", ".join(f"#{d}" for d in i["training_data"])
+        md.append(f"| {i['model']} | {train} | {i['n_neurons']} | {i['kernel']} | {i['gamma']:.4g} | {sigma2} | "
+                  f"{i['solver']} | {i['n_training_samples']} | {_fmt(i['fit_s'])} |")
+    if summary["skipped_models"]:
+        md += ["", f"Not trained (training logs missing): Models {', '.join(map(str, summary['skipped_models']))}."]
+    md += ["", f"Runtime: {summary['elapsed_s']:.1f} s before the figures (total in summary.json).", ""]
+    _write_text(out / "table7.md", "\n".join(md))
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _steady_slice(r: Record, cycles: float = 3.0) -> slice:
+    fs = r.log.sample_rate_hz
+    a = int(round(STEADY_SKIP_CYCLES * fs / r.frequency_hz))
+    return slice(a, min(r.t.size, a + int(round(cycles * fs / r.frequency_hz))))
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(path.stem + f".tmp{os.getpid()}.png")
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+
+
+def _write_figures(out: Path, summary, records, predictions, progress) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+
+    def done(fig, name):
+        fig.tight_layout()
+        _save(fig, out / name)
+        plt.close(fig)
+        written.append(name)
+
+    # Fig. 15: input (command) and feedback voltage, 20 mm at 1 Hz (Data #10)
+    if 10 in records:
+        r = records[10]
+        lg = r.log
+        k = lg.time <= 3.0 / r.frequency_hz
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        ax.plot(lg.time[k], lg.v_cmd[k], label="input (command) voltage")
+        ax.plot(lg.time[k], lg.v_fdbk[k], label="feedback voltage")
+        ax.set(xlabel="time (s)", ylabel="V", title="Fig. 15: input vs feedback voltage, Data #10 (20 mm, 1 Hz)")
+        ax.legend()
+        done(fig, "fig15_input_vs_feedback.png")
+    # Figs. 16-19: original vs filtered signals and derivatives, 20 mm at 2 Hz (Data #16)
+    if 16 in records:
+        r = records[16]
+        dt = r.log.dt
+        k = slice(0, min(r.t.size, int(round(3 / r.frequency_hz / dt))))
+        for num, name, raw, filt, what in (
+                (16, "fig16_input_filtered.png", r.v_cmd_raw, r.v_cmd, "input voltage"),
+                (17, "fig17_input_derivative.png", r.v_cmd_raw, r.v_cmd, "derivative of the input voltage"),
+                (18, "fig18_feedback_filtered.png", r.v_fdbk_raw, r.v_fdbk, "feedback voltage"),
+                (19, "fig19_feedback_derivative.png", r.v_fdbk_raw, r.v_fdbk, "derivative of the feedback voltage")):
+            if "derivative" in what:
+                raw = filtering.derivative(raw, dt)
+                filt = filtering.derivative(filt, dt)
+            fig, ax = plt.subplots(figsize=(8, 3.5))
+            ax.plot(r.t[k], raw[k], lw=0.6, label="original")
+            ax.plot(r.t[k], filt[k], lw=1.4, label="filtered (0.1-10 Hz, zero phase)")
+            ax.set(xlabel="time (s)", ylabel="V/s" if "derivative" in what else "V",
+                   title=f"Fig. {num}: {what}, Data #16 (20 mm, 2 Hz)")
+            ax.legend()
+            done(fig, name)
+
+    def compare(ax, models, d, title):
+        if d not in records:
+            ax.set_visible(False)
+            return
+        r = records[d]
+        k = _steady_slice(r)
+        ax.plot(r.t[k], r.v_cmd[k], "k", lw=2.0, label="reference (filtered log)")
+        for m in models:
+            if (m, d) in predictions:
+                ax.plot(r.t[k], predictions[(m, d)][k], lw=1.0, label=f"Model {m}")
+        ax.set(xlabel="time (s)", ylabel="input voltage (V)", title=title)
+        ax.legend(fontsize=7)
+
+    if any((m, d) in predictions for m in (2, 8) for d in (9, 10)):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+        compare(axes[0], (2, 8), 9, "Fig. 20a: Model 2 (linear) vs 8 (RBF), trained Data #9")
+        compare(axes[1], (2, 8), 10, "Fig. 20b: tested with Data #10")
+        done(fig, "fig20_kernel.png")
+    if any((m, d) in predictions for m in (5, 6, 2, 7) for d in (9, 14)):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+        compare(axes[0], (5, 6, 2, 7), 9, "Fig. 21a: 10/50/100/150 neurons, Data #9")
+        compare(axes[1], (5, 6, 2, 7), 14, "Fig. 21b: Data #14")
+        done(fig, "fig21_neurons.png")
+
+    def model_figure(name, title, models):
+        cols = [(m, d) for m in models for d in MODELS[m].tests if (m, d) in predictions]
+        if not cols:
+            return
+        fig, axes = plt.subplots(2, len(cols), figsize=(2.8 * len(cols) + 1, 5.2), squeeze=False)
+        for j, (m, d) in enumerate(cols):
+            r = records[d]
+            k = _steady_slice(r)
+            v = predictions[(m, d)]
+            axes[0, j].plot(r.t[k], r.v_cmd[k], "k", lw=1.6, label="reference")
+            axes[0, j].plot(r.t[k], v[k], "r", lw=0.9, label="LS-SVM")
+            axes[0, j].set_title(f"Model {m}, Data #{d}", fontsize=9)
+            ne = 100 * (r.v_cmd - v) / np.max(np.abs(r.v_cmd))
+            axes[1, j].plot(r.t, ne, lw=0.7)
+            axes[1, j].axvline(r.t[0] + STEADY_SKIP_CYCLES / r.frequency_hz, color="0.6", ls="--", lw=0.8)
+            axes[1, j].set_xlabel("time (s)")
+        axes[0, 0].set_ylabel("input voltage (V)")
+        axes[1, 0].set_ylabel("normalized error (%)")
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(title)
+        done(fig, name)
+
+    model_figure("fig22_model1.png", "Fig. 22: Model 1 (Data #4-8)", (1,))
+    model_figure("fig23_model2.png", "Fig. 23: Model 2 (Data #9-14)", (2,))
+    model_figure("fig24_models3_4.png", "Fig. 24: Model 3 (Data #15-17) and Model 4 (Data #18-20)", (3, 4))
+
+    ffrows = [r for r in summary["rows"] if "_ff" in r]
+    if ffrows:
+        firsts = [next(r for r in ffrows if r["model"] == m) for m in (1, 2, 3, 4) if any(r["model"] == m for r in ffrows)]
+        fig, axes = plt.subplots(1, len(firsts) + 1, figsize=(3.2 * (len(firsts) + 1) + 1, 3.8), squeeze=False)
+        for j, row in enumerate(firsts):
+            t, x_ref, x_meas, _ = row["_ff"]
+            f = row["frequency_hz"]
+            k = (t >= FF_SKIP / f) & (t < (FF_SKIP + 3) / f)
+            axes[0, j].plot(t[k], x_ref[k], "k", lw=1.6, label="reference")
+            axes[0, j].plot(t[k], x_meas[k], "r", lw=0.9, label="LVDT, feed-forward")
+            axes[0, j].set(title=f"Model {row['model']}, Data #{row['test']}", xlabel="time (s)", ylabel="mm")
+            axes[0, j].legend(fontsize=7)
+        ax = axes[0, -1]
+        labels = [f"{r['model']}/#{r['test']}" for r in ffrows]
+        ax.bar(range(len(ffrows)), [r["ff_max_steady_ne_pct"] for r in ffrows],
+               color=["tab:red" if r["beyond_nominal_speed"] else "tab:blue" for r in ffrows])
+        ax.set_xticks(range(len(ffrows)), labels, rotation=90, fontsize=7)
+        ax.set(ylabel="max steady NE (%)", title="feed-forward NE (red: > 0.5 m/s)")
+        fig.suptitle("Feed-forward on the virtual rig (P loop bypassed)")
+        done(fig, "fig25_feedforward.png")
+    summary["figures"] = written
+    return written
