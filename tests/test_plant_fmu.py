@@ -118,3 +118,40 @@ def test_benchmark_frequency_response():
         zoh = (1 - np.exp(-1j * w * h)) / (1j * w * h)
         H = benchmark_tf(1j * w) * zoh
         assert abs(H_fmu / H - 1) < 1e-3, (f, H_fmu, H)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_model_exchange_matches_exact_solution(fmi):
+    """ME through fmpy's CVode: a held x_ref step is a constant input, so the exact solution is expm-based."""
+    from fmpy import simulate_fmu
+
+    path = build_actuator_fmu("benchmark2020", fmi=fmi)
+    sig = np.array([(0.0, 0.01), (1.0, 0.01)], dtype=[("time", float), ("x_ref", float)])
+    r = simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=0.3, output_interval=1e-3, input=sig,
+                     output=["x", "force"], solver="CVode", relative_tolerance=1e-10)
+    A, B, C, D = linear_state_space("benchmark2020", True)
+    P, G = _zoh(A, B[:, [0]], 1e-3)
+    x, ref = np.zeros(5), [0.0]
+    for _ in range(len(r) - 1):
+        x = P @ x + G[:, 0] * 0.01
+        ref.append(C[0] @ x)
+    assert np.max(np.abs(r["x"] - ref)) < 1e-6 * 0.01
+
+
+def test_model_structure_dependencies_match_the_jacobians():
+    """Outputs/derivatives list exactly the states and inputs their Jacobian rows touch (inner loop on or off)."""
+    path = build_actuator_fmu("benchmark2020")
+    md = read_model_description(str(path))
+    states = [v.name for v in md.modelVariables if v.name.startswith("state_")]
+    knowns = states + ["x_ref", "u_valve"]
+    pattern = None
+    for inner in (True, False):
+        A, B, C, D = linear_state_space("benchmark2020", inner)
+        nz = (np.hstack([np.vstack([A, C]), np.vstack([B, D])]) != 0)
+        pattern = nz if pattern is None else pattern | nz
+    expect = {}
+    for i, n in enumerate([f"der({s})" for s in states] + ["x", "xdot", "force", "p_load", "spool"]):
+        expect[n] = {knowns[j] for j in np.flatnonzero(pattern[i])}
+    got = {u.variable.name: {d.name for d in u.dependencies} for u in md.derivatives + md.outputs}
+    assert got == expect
+    assert all(not ({"x_ref", "u_valve"} & got[o]) for o in ("x", "xdot", "force", "p_load", "spool"))
