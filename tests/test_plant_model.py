@@ -143,3 +143,13 @@ def test_every_value_states_its_source(name):
     raw = json.loads((PARAM_DIR / f"{name}.json").read_text())
     for key, entry in raw["parameters"].items():
         assert len(entry.get("source", "")) > 10, key
+
+
+def test_flat_dict_of_si_values_is_accepted_and_checked():
+    p = dict(load_params("sharghi2020"))
+    p["k"] = 1e5
+    A, _, _, _ = linear_state_space(p, False)
+    assert A[3, 2] == pytest.approx(-1e5 / p["m"])  # d(xdot)/dx = -k/m
+    p["m"] = -1.0
+    with pytest.raises(InputError, match="'m'"):
+        linear_state_space(p, False)

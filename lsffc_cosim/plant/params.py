@@ -83,7 +83,8 @@ def resolve(name_or_path) -> Path:
 
 
 def load_params(name_or_path) -> ParamSet:
-    """Load and check a parameter set (built-in name or JSON path, or a dict to be checked).
+    """Load and check a parameter set: built-in name, JSON path, a `ParamSet`, or a flat ``{key: SI value}`` dict
+    (optional ``command_unit``, default ``"m"``) such as a modified copy of a loaded set.
 
     Raises `InputError` naming the file and the key for a missing or unknown key, a wrong unit, a non-finite
     value or one outside its physical range.
@@ -92,6 +93,12 @@ def load_params(name_or_path) -> ParamSet:
         if isinstance(name_or_path, ParamSet):
             return name_or_path.copy()
         raw, where = name_or_path, "parameter dict"
+        if "parameters" not in raw:  # a flat {key: SI value} dict (e.g. a modified copy of a loaded set)
+            flat = {k: v for k, v in raw.items() if k not in ("command_unit", "name")}
+            cmd = raw.get("command_unit", "m")
+            raw = {"name": raw.get("name", "custom"), "command_unit": cmd,
+                   "parameters": {k: {"value": v, "unit": unit_of(k, cmd) if k in SCHEMA else "?"}
+                                  for k, v in flat.items()}}
     else:
         path = resolve(name_or_path)
         where = f"parameter file {str(path)!r}"
