@@ -58,10 +58,12 @@ def actuator_spec(params="benchmark2020", variant: str = "linear") -> ModelSpec:
     outputs = [Var(n, 0.0, OUTPUT_INFO[n][0], OUTPUT_INFO[n][1]) for n in OUTPUTS]
     states = [Var(f"state_{n}", 0.0, STATE_INFO[n][0], f"state: {STATE_INFO[n][2]}", nominal=STATE_INFO[n][1])
               for n in mdl.states]
+    cs_method = ("exact zero-order-hold map (matrix exponential) while |valve command| < u_sat, else RK4 with "
+                 "ceil(h/cs_step_max) substeps." if variant == "linear" else "RK4 with ceil(h/cs_step_max) substeps.")
     name = f"actuator_{p.name}_{variant}" if p.name.isidentifier() else f"actuator_{variant}"
     desc = (f"Servo-hydraulic actuator, parameter set {p.name!r}, {variant} variant, "
             f"{'1st' if p['valve_order'] == 1 else '2nd'}-order servo valve. u_valve in {cmd_desc}; x_ref in m. "
-            f"CS: RK4 with ceil(h/cs_step_max) substeps. {p.description}")
+            f"CS: {cs_method} {p.description}")
     return ModelSpec(name=name, states=states, inputs=inputs, outputs=outputs, parameters=pars,
                      output=mdl.out, ode=mdl.ode, description=desc, default_experiment=(0.0, 2.0, 1e-3), cs_step_max=1e-4,
                      exact_zoh=variant == "linear", zoh_guard=mdl.guard)
