@@ -205,8 +205,11 @@ def _step_time_us(model, x, n=400) -> float:
 
 # ---------------------------------------------------------------------------------------------------- study
 def run_experimental_study(out_dir, log_dir=None, quick: bool = False, progress: bool = True,
-                           seed: int = 0) -> dict:
+                           seed: int = 0, datasets=None) -> dict:
     """The whole §4.3 study into ``out_dir`` (see the module docstring); returns the summary dict.
+
+    ``quick``: shorter records (4-9 cycles) and a lighter RBF tuning. ``datasets``: run only these Table 5
+    protocols on the rig (models whose training data are missing are skipped, and tests without data left out).
 
     Writes ``table7.md``, ``table7.csv``, ``fig15_*.png`` ... ``fig24_*.png`` (+ ``fig25_feedforward.png`` on the
     rig), ``summary.json``, and on the rig the generated logs under ``logs/``.
@@ -218,11 +221,11 @@ def run_experimental_study(out_dir, log_dir=None, quick: bool = False, progress:
     # the LS-SVM solves are many small dense systems: one BLAS thread is several times faster on a shared machine
     if threadpool_limits is not None:
         with threadpool_limits(1):
-            return _run(out_dir, log_dir, quick, progress, seed)
-    return _run(out_dir, log_dir, quick, progress, seed)
+            return _run(out_dir, log_dir, quick, progress, seed, datasets)
+    return _run(out_dir, log_dir, quick, progress, seed, datasets)
 
 
-def _run(out_dir, log_dir, quick, progress, seed) -> dict:
+def _run(out_dir, log_dir, quick, progress, seed, datasets) -> dict:
     t_start = time.perf_counter()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -233,8 +236,11 @@ def _run(out_dir, log_dir, quick, progress, seed) -> dict:
     if log_dir is None:
         fmu = _rig_fmu()
         out.mkdir(parents=True, exist_ok=True)
-        paths = acquire_rig_logs(out / "logs", sorted(PROTOCOLS), quick=quick, seed=seed, progress=progress,
-                                 fmu=fmu)
+        todo = sorted(PROTOCOLS) if datasets is None else sorted(int(d) for d in datasets)
+        unknown = [d for d in todo if d not in PROTOCOLS]
+        if unknown:
+            raise InputError(f"datasets: {unknown} not in Table 5 (Data #1-20)")
+        paths = acquire_rig_logs(out / "logs", todo, quick=quick, seed=seed, progress=progress, fmu=fmu)
     else:
         paths = find_logs(log_dir)
         fmu = None
@@ -351,7 +357,12 @@ def _feedforward(rows, fitted, records, fmu, quick, seed, progress):
         row["ff_max_steady_ne_pct"] = round(max_steady_ne_pct(t, x_ref_mm, x_meas_mm, 1 / f, FF_SKIP), 4)
         row["ff_true_max_steady_ne_pct"] = round(
             max_steady_ne_pct(t, x_ref_mm, 1e3 * run.x_true_m, 1 / f, FF_SKIP), 4)
-        row["ff_mean_offset_mm"] = round(float(np.mean((x_meas_mm - x_ref_mm)[t >= FF_SKIP / f])), 4)
+        steady = t >= FF_SKIP / f
+        offset = float(np.mean((x_meas_mm - x_ref_mm)[steady]))
+        row["ff_mean_offset_mm"] = round(offset, 4)
+        # diagnostic only: the dynamic tracking error once the integrator's constant offset is taken out
+        row["ff_max_steady_ne_offset_removed_pct"] = round(
+            max_steady_ne_pct(t, x_ref_mm, x_meas_mm - offset, 1 / f, FF_SKIP), 4)
         row["peak_speed_m_s"] = round(2 * np.pi * f * a * 1e-3, 4)
         row["beyond_nominal_speed"] = bool(row["peak_speed_m_s"] > NOMINAL_MAX_SPEED)
         row["_ff"] = (t, x_ref_mm, x_meas_mm, v_ff)
@@ -411,7 +422,7 @@ def _fmt(v, nd=2):
 
 CSV_COLUMNS = ["model", "test", "in_table7", "amplitude_mm", "frequency_hz", "trained_on", "paper_max_steady_ne_pct",
                "lssvm_max_steady_ne_pct", "lssvm_max_steady_ne_raw_pct", "ff_max_steady_ne_pct",
-               "ff_true_max_steady_ne_pct", "ff_mean_offset_mm", "peak_speed_m_s", "beyond_nominal_speed",
+               "ff_true_max_steady_ne_pct", "ff_mean_offset_mm", "ff_max_steady_ne_offset_removed_pct", "peak_speed_m_s", "beyond_nominal_speed",
                "extrapolated"]
 
 
@@ -428,12 +439,14 @@ def _write_tables(out: Path, summary: dict) -> None:
           "LS-SVM columns: max |NE| (Eq. 7) of the predicted command (input) voltage against the filtered logged "
           "command (and against the raw logged command), over the steady state (from the third cycle of the record "
           "on). Feed-forward: the model's command sent straight to the valve of the rig, P loop bypassed; max |NE| "
-          "of the LVDT displacement against the reference over the same steady state.", ""]
+          "of the LVDT displacement against the reference over the same steady state; the actuator without specimen "
+          "integrates, so the start-up error stays as a constant offset (given, and taken out in the diagnostic "
+          "column). Protocols above the actuator's nominal 0.5 m/s cannot be tracked open loop.", ""]
     head = "| Model | Test data | Amp (mm) | Freq (Hz) | Paper (%) | Ours LS-SVM (%) | Ours vs raw (%) |"
     sep = "|---|---|---|---|---|---|---|"
     if ff:
-        head += " Feed-forward on rig (%) | Peak speed (m/s) |"
-        sep += "---|---|"
+        head += " Feed-forward on rig (%) | FF, offset removed (%) | FF offset (mm) | Peak speed (m/s) |"
+        sep += "---|---|---|---|"
     md += [head, sep]
     for m in (1, 2, 3, 4):
         mr = [r for r in rows if r["model"] == m]
@@ -447,13 +460,14 @@ def _write_tables(out: Path, summary: dict) -> None:
                 speed = _fmt(r.get("peak_speed_m_s"))
                 if r.get("beyond_nominal_speed"):
                     speed += " (> 0.5 nominal)"
-                line += f" {_fmt(r.get('ff_max_steady_ne_pct'))} | {speed} |"
+                line += (f" {_fmt(r.get('ff_max_steady_ne_pct'))} | {_fmt(r.get('ff_max_steady_ne_offset_removed_pct'))} | "
+                         f"{_fmt(r.get('ff_mean_offset_mm'))} | {speed} |")
             md.append(line)
         info = next(i for i in summary["models"] if i["model"] == m)
         line = f"| **Model {m} mean** | | | | {_fmt(info['paper_mean_ne_pct'])} | **{_fmt(info['mean_ne_pct'])}** | |"
         if ff:
             vals = [r["ff_max_steady_ne_pct"] for r in mr if r.get("ff_max_steady_ne_pct") is not None]
-            line += f" {_fmt(float(np.mean(vals)) if vals else None)} | |"
+            line += f" {_fmt(float(np.mean(vals)) if vals else None)} | | | |"
         md.append(line)
     tg = summary["targets"]
     md += ["", f"Target: max steady NE <= {tg['target_pct']:g} % on every test set of Models 1-4 "
@@ -593,8 +607,11 @@ def _write_figures(out: Path, summary, records, predictions, progress) -> list[s
             axes[0, j].plot(r.t[k], v[k], "r", lw=0.9, label="LS-SVM")
             axes[0, j].set_title(f"Model {m}, Data #{d}", fontsize=9)
             ne = 100 * (r.v_cmd - v) / np.max(np.abs(r.v_cmd))
-            axes[1, j].plot(r.t, ne, lw=0.7)
-            axes[1, j].axvline(r.t[0] + STEADY_SKIP_CYCLES / r.frequency_hz, color="0.6", ls="--", lw=0.8)
+            t_ss = r.t[0] + STEADY_SKIP_CYCLES / r.frequency_hz
+            axes[1, j].plot(r.t[1:], ne[1:], lw=0.7)
+            lim = 1.5 * max(np.max(np.abs(ne[r.t >= t_ss])), 0.5)
+            axes[1, j].set_ylim(-lim, lim)  # the first samples (derivative start-up) go off the scale
+            axes[1, j].axvline(t_ss, color="0.6", ls="--", lw=0.8)
             axes[1, j].set_xlabel("time (s)")
         axes[0, 0].set_ylabel("input voltage (V)")
         axes[1, 0].set_ylabel("normalized error (%)")
