@@ -42,7 +42,11 @@ static int parse_vrs(const char *s, fmi2ValueReference *out, int max) {
     name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                            \
     if (!name) { fprintf(stderr, "missing symbol %s\n", #name); return 1; }
 #define CHECK(call, what)                                                          \
-    if ((call) != fmi2OK) { fprintf(stderr, "%s failed at step %ld\n", what, k); return 1; }
+    if ((call) != fmi2OK) {                                                        \
+        if (k < 0) fprintf(stderr, "%s failed during setup\n", what);             \
+        else fprintf(stderr, "%s failed at step %ld\n", what, k);                 \
+        return 1;                                                                  \
+    }
 
 static double now(void) {
     struct timespec ts;
