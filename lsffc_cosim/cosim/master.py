@@ -821,29 +821,31 @@ class _LoopBlock:
     def __call__(self, k, t):
         m = self.m
         slaves = [m.slaves[c] for c in self.comps]
-        states = [s.get_state() for s in slaves] if self.rollback else None
+        states = None
+        if self.rollback:
+            # one snapshot per component for the whole run: FMU states are overwritten in place
+            if getattr(self, "_states", None) is None:
+                self._states = [s.get_state() for s in slaves]
+            else:
+                self._states = [s.update_state(st) or st if hasattr(s, "update_state") else s.get_state()
+                                for s, st in zip(slaves, self._states)]
+            states = self._states
         prev = self.sweep(k, t)
         it = 1
-        try:
-            while True:
-                if states is not None:
-                    for s, st in zip(slaves, states):
-                        s.set_state(st)
-                cur = self.sweep(k, t)
-                it += 1
-                err = max(abs(a - b) for a, b in zip(cur, prev))
-                scale = max(1.0, max(abs(a) for a in cur))
-                if err <= m.loop_tolerance * scale:
-                    break
-                if not math.isfinite(err) or it >= m.loop_max_iterations:
-                    raise RunError(f"algebraic loop {' -> '.join(self.comps)} did not converge at t={t:.9g} s "
-                                   f"after {it} sweeps (last change {err:.3g})")
-                prev = cur
-        finally:
+        while True:
             if states is not None:
                 for s, st in zip(slaves, states):
-                    if hasattr(s, "free_state"):
-                        s.free_state(st)
+                    s.set_state(st)
+            cur = self.sweep(k, t)
+            it += 1
+            err = max(abs(a - b) for a, b in zip(cur, prev))
+            scale = max(1.0, max(abs(a) for a in cur))
+            if err <= m.loop_tolerance * scale:
+                break
+            if not math.isfinite(err) or it >= m.loop_max_iterations:
+                raise RunError(f"algebraic loop {' -> '.join(self.comps)} did not converge at t={t:.9g} s "
+                               f"after {it} sweeps (last change {err:.3g})")
+            prev = cur
         self.max_iter = max(self.max_iter, it)
         self.total += it
         self.calls += 1
