@@ -1,0 +1,74 @@
+"""End to end on a reduced configuration: rig -> logs -> filtering -> Model 3 -> Table 7 files, figures and
+summary schema; the same logs fed back through --log-dir give the same numbers; a bad lab log exits with 2."""
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from lsffc_cosim.cli.main import main
+from lsffc_cosim.paper.experimental import PAPER_TABLE7, run_experimental_study
+
+
+@pytest.fixture(scope="module")
+def rig_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("exp")
+    summary = run_experimental_study(out, quick=True, progress=False, datasets=(15, 16, 17))
+    return out, summary
+
+
+def test_files_and_schema(rig_study):
+    out, s = rig_study
+    for name in ("table7.md", "table7.csv", "summary.json", "fig16_input_filtered.png", "fig17_input_derivative.png",
+                 "fig18_feedback_filtered.png", "fig19_feedback_derivative.png", "fig24_models3_4.png",
+                 "fig25_feedforward.png", "logs/data15.csv", "logs/data16.csv", "logs/data17.csv"):
+        assert (out / name).is_file(), name
+    assert (out / "fig24_models3_4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["rows"] == s["rows"]
+    rows = [r for r in on_disk["rows"] if r["in_table7"]]
+    assert [(r["model"], r["test"]) for r in rows] == [(3, 15), (3, 16), (3, 17)]
+    for r in rows:
+        assert r["paper_max_steady_ne_pct"] == PAPER_TABLE7[(3, r["test"])]
+        assert np.isfinite(r["lssvm_max_steady_ne_pct"]) and r["lssvm_max_steady_ne_pct"] >= 0
+        # the model predicts the command voltage it was asked for (paper: 1-13 %)
+        assert r["lssvm_max_steady_ne_pct"] < 5.0
+        assert np.isfinite(r["ff_max_steady_ne_pct"]) and "peak_speed_m_s" in r
+    assert on_disk["skipped_models"] == [1, 2, 4, 5, 6, 7, 8]
+    assert on_disk["targets"]["met"] is False  # Models 1, 2 and 4 were not run
+    assert on_disk["elapsed_s"] > 0
+    with open(out / "table7.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert [int(r["test"]) for r in table] == [15, 16, 17]
+    assert float(table[1]["lssvm_max_steady_ne_pct"]) == rows[1]["lssvm_max_steady_ne_pct"]
+    md = (out / "table7.md").read_text()
+    assert "| Model 3 | Data #16 | 20 | 2.0 | 12.85 |" in md and "Runtime" in md
+
+
+def test_lab_logs_reproduce_the_rig_numbers(rig_study, tmp_path):
+    out, s = rig_study
+    lab = run_experimental_study(tmp_path / "lab", log_dir=out / "logs", quick=True, progress=False)
+    assert lab["source"].startswith("logs in")
+    got = {(r["model"], r["test"]): r["lssvm_max_steady_ne_pct"] for r in lab["rows"]}
+    want = {(r["model"], r["test"]): r["lssvm_max_steady_ne_pct"] for r in s["rows"]}
+    assert got == want
+    assert all("ff_max_steady_ne_pct" not in r for r in lab["rows"])  # no rig to run feed-forward on
+
+
+def test_bad_lab_log_exits_2_naming_file_line_column(rig_study, tmp_path, capsys):
+    out, _ = rig_study
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    lines = (out / "logs" / "data15.csv").read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("s,"))  # units line
+    cells = lines[k + 40].split(",")
+    cells[3] = "12..5"
+    lines[k + 40] = ",".join(cells)
+    (logs / "data15.csv").write_text("\n".join(lines) + "\n")
+    rc = main(["paper", "experimental", "--out", str(tmp_path / "o"), "--log-dir", str(logs), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "data15.csv" in err and f"line {k + 41}" in err and "column 'v_fdbk'" in err and "12..5" in err
+    assert "Traceback" not in err
+    assert main(["paper", "experimental", "--out", str(tmp_path / "o"), "--log-dir", str(tmp_path / "none"),
+                 "--quiet"]) == 2
