@@ -153,3 +153,12 @@ def test_flat_dict_of_si_values_is_accepted_and_checked():
     p["m"] = -1.0
     with pytest.raises(InputError, match="'m'"):
         linear_state_space(p, False)
+
+
+def test_hifij_inner_loop_is_the_quiri_p_controller():
+    """Valve command = 4.0 (V_ref - V_fdbk) with +-10 V <-> +-150 mm: d(spool_rate)/d(x_ref) = wn^2 K_v 4.0 10/0.15."""
+    p = load_params("hifij")
+    A, B, C, D = linear_state_space("hifij", True)
+    assert B[1, 0] == pytest.approx(p["valve_wn"] ** 2 * p["K_v"] * 4.0 * 10 / 0.15, rel=1e-12)
+    assert A[1, 2] == pytest.approx(-B[1, 0], rel=1e-12)  # the feedback is the same scale
+    assert p["k"] == 0.0 and p["x_max"] == 0.15 and p["inner_loop"] == 1.0

@@ -48,7 +48,8 @@ def rk4_step(ode: ca.Function) -> ca.Function:
     k2 = f(x + h / 2 * k1, u, p)
     k3 = f(x + h / 2 * k2, u, p)
     k4 = f(x + h * k3, u, p)
-    return ca.Function("m_step", [x, u, p, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    # cse: the four stages share their parameter-only subexpressions
+    return ca.Function("m_step", [x, u, p, h], [ca.cse(x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))])
 
 
 def linearisation(ode: ca.Function) -> ca.Function:
