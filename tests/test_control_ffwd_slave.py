@@ -1,0 +1,142 @@
+"""FeedForwardController (in-process Slave) against the inverse model it wraps."""
+import numpy as np
+import pytest
+
+from lsffc_cosim.control.feedforward import FeedForwardController, check_model_file
+from lsffc_cosim.errors import InputError
+from lsffc_cosim.learning.hysteresis import stop_operator
+from lsffc_cosim.learning.inverse import InverseHysteresisModel
+
+DT = 1e-3
+
+
+def _record(n, amp=0.01, seed=0):
+    t = np.arange(n) * DT
+    rng = np.random.default_rng(seed)
+    x = amp * np.sin(2 * np.pi * 1.7 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.23 * t)) + 1e-4 * rng.standard_normal(n)
+    v = 40.0 * x + 0.05 * np.gradient(x, DT) + 25.0 * stop_operator(x, 0.002)
+    return x, v
+
+
+@pytest.fixture(scope="module")
+def linear_model():
+    x, v = _record(1500)
+    return InverseHysteresisModel(n_operators=30, kernel="linear", tune=False).fit(x, v, DT)
+
+
+@pytest.fixture(scope="module")
+def model_file(linear_model, tmp_path_factory):
+    return linear_model.save(tmp_path_factory.mktemp("ffwd") / "model.npz")
+
+
+def _run(ctrl, x, order="set-get-step"):
+    ctrl.setup(0.0)
+    out = []
+    for k, xk in enumerate(x):
+        ctrl.set(["x_des"], [xk])
+        if order == "set-get-step":
+            out.append(ctrl.get(["u", "x_des_out_of_range"]))
+            ctrl.step(k * DT, DT)
+        else:
+            ctrl.step(k * DT, DT)
+            out.append(ctrl.get(["u", "x_des_out_of_range"]))
+    return np.array(out)
+
+
+def test_streams_the_model_prediction_bit_for_bit(linear_model, model_file):
+    x, _ = _record(10000, amp=0.009, seed=1)   # a test record, not the training one; inside the training range
+    ref = linear_model.predict(x, DT)
+    ctrl = FeedForwardController(name="ffwd", parameters={"model": str(model_file)})  # registry-style
+    y = _run(ctrl, x)
+    assert np.array_equal(y[:, 0], ref)
+    assert not y[:, 1].any()
+
+
+def test_repeated_set_before_a_step_does_not_touch_the_memory(linear_model):
+    x, _ = _record(400, seed=2)
+    ref = linear_model.predict(x, DT)
+    ctrl = FeedForwardController(linear_model)
+    ctrl.setup(0.0)
+    got = []
+    for k, xk in enumerate(x):
+        ctrl.set(["x_des"], [xk + 0.003])          # a master iterating: provisional input first
+        ctrl.get(["u"])
+        ctrl.set(["x_des"], [xk])
+        got.append(ctrl.get(["u"])[0])
+        ctrl.step(k * DT, DT)
+    assert np.array_equal(got, ref)
+
+
+def test_state_save_restore_replays_exactly(linear_model):
+    x, _ = _record(3000, seed=3)
+    ctrl = FeedForwardController(linear_model)
+    y_full = _run(ctrl, x)
+    ctrl.setup(0.0)
+    for k in range(1199):
+        ctrl.set(["x_des"], [x[k]])
+        ctrl.get(["u"])
+        ctrl.step(k * DT, DT)
+    ctrl.set(["x_des"], [x[1199]])
+    ctrl.get(["u"])                                 # a prediction is held when the state is taken
+    state = ctrl.get_state()
+    for _ in range(2):
+        ctrl.set_state(state)
+        replay = []
+        for k in range(1199, 3000):
+            ctrl.set(["x_des"], [x[k]])
+            replay.append(ctrl.get(["u"])[0])
+            ctrl.step(k * DT, DT)
+        assert np.array_equal(replay, y_full[1199:, 0])
+
+
+def test_out_of_range_warns_once_per_excursion_and_clamp_holds_the_input(linear_model):
+    lo, hi = linear_model.x_range_
+    x = np.concatenate([np.linspace(0, 0.9 * hi, 50), np.full(20, 1.5 * hi), np.linspace(0.9 * hi, 0, 50),
+                        np.full(10, 1.3 * lo), np.zeros(20)])
+    for clamp in (False, True):
+        msgs = []
+        ctrl = FeedForwardController(linear_model, parameters={"clamp": clamp})
+        ctrl.on_warning = msgs.append
+        y = _run(ctrl, x)
+        assert len(msgs) == 2 and all("outside the training range" in m for m in msgs)
+        np.testing.assert_array_equal(y[:, 1], ((x < lo) | (x > hi)).astype(float))
+        expect = linear_model.predict(np.clip(x, lo, hi) if clamp else x, DT)
+        assert np.array_equal(y[:, 0], expect)
+
+
+def test_output_limits(linear_model):
+    x, _ = _record(500, seed=4)
+    ref = linear_model.predict(x, DT)
+    lim = 0.5 * np.max(np.abs(ref))
+    y = _run(FeedForwardController(linear_model, parameters={"u_min": -lim, "u_max": lim}), x)
+    np.testing.assert_array_equal(y[:, 0], np.clip(ref, -lim, lim))
+    with pytest.raises(InputError, match="u_min"):
+        FeedForwardController(linear_model, parameters={"u_min": 1.0, "u_max": 0.0}).setup(0.0)
+
+
+def test_step_size_different_from_the_training_sample_time_is_reported(linear_model):
+    msgs = []
+    ctrl = FeedForwardController(linear_model)
+    ctrl.on_warning = msgs.append
+    ctrl.setup(0.0)
+    for k in range(5):
+        ctrl.set(["x_des"], [0.001 * k])
+        ctrl.step(k * 2e-3, 2e-3)
+    assert len(msgs) == 1 and "sample time" in msgs[0]
+
+
+def test_bad_model_files_are_refused_with_their_name(tmp_path, linear_model):
+    with pytest.raises(FileNotFoundError, match="missing.npz"):
+        check_model_file(tmp_path / "missing.npz")
+    bad = tmp_path / "corrupt.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(InputError, match="corrupt.npz"):
+        check_model_file(bad)
+    with pytest.raises(InputError, match="no model"):
+        FeedForwardController().setup(0.0)
+    x, v = _record(600, seed=5)
+    extra = np.column_stack([np.cos(np.arange(600) * 0.01)])
+    m = InverseHysteresisModel(n_operators=5, kernel="linear", tune=False, extra_names=["p_load"])
+    path = m.fit(x, v, DT, extra=extra).save(tmp_path / "extra.npz")
+    with pytest.raises(InputError, match="p_load"):
+        check_model_file(path)

@@ -1,0 +1,275 @@
+"""Python slave FMUs (pythonfmu FMI 2 / pythonfmu3 FMI 3) of the feed-forward controller and the PIDF."""
+import os
+import subprocess
+import sys
+from ctypes import byref
+
+import numpy as np
+import pytest
+
+from lsffc_cosim.control.feedforward import FeedForwardController
+from lsffc_cosim.control.fmu_python import build_feedforward_fmu, build_pidf_fmu, decode_state, encode_state
+from lsffc_cosim.control.pidf import PIDF
+from lsffc_cosim.cosim.fmu_slave import FMUSlave
+from lsffc_cosim.learning.hysteresis import stop_operator
+from lsffc_cosim.learning.inverse import InverseHysteresisModel
+
+DT = 1e-3
+N_STEPS = 10000
+
+
+def _x(n, amp, seed):
+    t = np.arange(n) * DT
+    rng = np.random.default_rng(seed)
+    return amp * np.sin(2 * np.pi * 1.3 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.19 * t)) + 1e-4 * rng.standard_normal(n)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pyfmu")
+    x = _x(1200, 0.01, 0)
+    v = 40.0 * x + 25.0 * stop_operator(x, 0.002)
+    lin = InverseHysteresisModel(n_operators=20, kernel="linear", tune=False).fit(x, v, DT)
+    rbf = InverseHysteresisModel(n_operators=8, kernel="rbf", tune=False, sigma2=4.0).fit(x[:300], v[:300], DT)
+    return {"linear": (lin, lin.save(d / "linear.npz")), "rbf": (rbf, rbf.save(d / "rbf.npz"))}
+
+
+def _in_process(model, x, clamp=False):
+    c = FeedForwardController(model, parameters={"clamp": clamp})
+    c.setup(0.0)
+    out = []
+    for k, xk in enumerate(x):
+        c.set(["x_des"], [xk])
+        out.append(c.get(["u"])[0])
+        c.step(k * DT, DT)
+    return np.array(out)
+
+
+def _run_slave(s, x, k_state=None):
+    s.setup(0.0)
+    out, state = [], None
+    for k, xk in enumerate(x):
+        s.set(["x_des"], [xk])
+        out.append(s.get(["u"])[0])
+        if k == k_state:
+            state = s.get_state()
+        s.step(k * DT, DT)
+    return np.array(out), state
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_python_fmu_validates_and_equals_the_in_process_controller(models, tmp_path, fmi):
+    from fmpy.validation import validate_fmu
+
+    model, path = models["linear"]
+    fmu = build_feedforward_fmu(path, tmp_path / f"ffwd{fmi}.fmu", fmi=fmi)
+    assert validate_fmu(str(fmu)) == []
+    x = _x(N_STEPS, 0.009, 1)
+    ref = _in_process(model, x)
+    s = FMUSlave(fmu, "ffwd")
+    try:
+        y, state = _run_slave(s, x, k_state=6000)
+        assert np.max(np.abs(y - ref)) <= 1e-9
+        # FMU state: restore the snapshot taken at k = 6000 and replay the rest exactly
+        s.set_state(state)
+        replay = []
+        for k in range(6000, 6500):
+            s.set(["x_des"], [x[k]])
+            replay.append(s.get(["u"])[0])
+            s.step(k * DT, DT)
+        np.testing.assert_array_equal(replay, y[6000:6500])
+    finally:
+        s.close()
+
+
+def test_python_fmu_rbf_model_and_serialized_state(models, tmp_path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    model, path = models["rbf"]
+    fmu = build_feedforward_fmu(path, tmp_path / "rbf.fmu", fmi=2)
+    x = _x(1500, 0.009, 2)
+    ref = _in_process(model, x)
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="rbf")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    y = []
+    for k, xk in enumerate(x):
+        f.setReal([vr["x_des"]], [xk])
+        y.append(f.getReal([vr["u"]])[0])
+        f.doStep(k * DT, DT)
+        if k == 700:
+            blob = f.serializeFMUState(f.getFMUState())
+    assert np.max(np.abs(np.array(y) - ref)) <= 1e-9
+    f.setFMUState(f.deserializeFMUState(blob))
+    again = []
+    for k in range(701, 1000):
+        f.setReal([vr["x_des"]], [x[k]])
+        again.append(f.getReal([vr["u"]])[0])
+        f.doStep(k * DT, DT)
+    np.testing.assert_array_equal(again, y[701:1000])
+    f.terminate()
+    f.freeInstance()
+
+
+def _capture_logger():
+    from fmpy.fmi1 import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    msgs = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: msgs.append((status, msg.decode())))
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(cb))
+    return cb, msgs
+
+
+@pytest.mark.parametrize("clamp", [False, True])
+def test_out_of_range_input_logs_an_fmi_warning_and_clamp_holds_it(models, tmp_path, clamp):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    model, path = models["linear"]
+    fmu = build_feedforward_fmu(path, tmp_path / "ffwd.fmu", fmi=2)
+    lo, hi = model.x_range_
+    x = np.concatenate([np.linspace(0, 0.9 * hi, 40), np.full(15, 2.0 * hi), np.zeros(10), np.full(5, 3 * lo)])
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    cb, msgs = _capture_logger()
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="ffwd")
+    f.instantiate(callbacks=cb, loggingOn=True)
+    f.setupExperiment(startTime=0.0)
+    f.setBoolean([vr["clamp"]], [clamp])
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    y, flag = [], []
+    for k, xk in enumerate(x):
+        f.setReal([vr["x_des"]], [xk])
+        u, o = f.getReal([vr["u"], vr["x_des_out_of_range"]])
+        y.append(u)
+        flag.append(o)
+        f.doStep(k * DT, DT)               # never an error: the status is checked by fmpy
+    f.terminate()
+    f.freeInstance()
+    warnings = [m for st, m in msgs if st == 1]
+    assert len(warnings) == 2 and all("outside the training range" in m for m in warnings)
+    np.testing.assert_array_equal(flag, ((x < lo) | (x > hi)).astype(float))
+    np.testing.assert_allclose(y, model.predict(np.clip(x, lo, hi) if clamp else x, DT), rtol=0, atol=1e-12)
+
+
+def test_python_fmu_runs_in_libcosim(models, tmp_path):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    from libcosimpy._internal import get_last_error_message
+
+    model, path = models["linear"]
+    fmu = build_feedforward_fmu(path, tmp_path / "ffwd.fmu", fmi=2)
+    x = _x(300, 0.009, 3)
+    log_output_level(CosimLogLevel.ERROR)
+    exe = CosimExecution.from_step_size(step_size=int(round(DT * 1e9)))
+    slave = CosimLocalSlave(fmu_path=os.path.abspath(fmu), instance_name="ffwd")
+    assert slave.ptr(), get_last_error_message()
+    i = exe.add_local_slave(local_slave=slave)
+    vr = {v.name.decode(): v.reference for v in exe.slave_variables(i)}
+    manip = CosimManipulator.create_override()
+    exe.add_manipulator(manipulator=manip)
+    last = CosimObserver.create_last_value()
+    exe.add_observer(observer=last)
+    got = []
+    for k in range(x.size):
+        manip.slave_real_values(i, [vr["x_des"]], [float(x[k])])
+        exe.step(1)
+        got.append(last.last_real_values(i, [vr["u"]])[0])
+    # libcosim reads the outputs after each doStep with the input still held: compare in that order
+    c = FeedForwardController(model)
+    c.setup(0.0)
+    ref = []
+    for k, xk in enumerate(x):
+        c.set(["x_des"], [xk])
+        c.step(k * DT, DT)
+        ref.append(c.get(["u"])[0])
+    assert np.max(np.abs(np.array(got) - ref)) <= 1e-9
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_pidf_python_fmu_equals_the_pidf_slave(tmp_path, fmi):
+    from fmpy.validation import validate_fmu
+
+    par = dict(kp=2.0, ki=30.0, kd=0.01, tf=0.005, kf=0.1, kr=0.5, u_min=-0.3, u_max=0.3)
+    fmu = build_pidf_fmu(par, tmp_path / f"pidf{fmi}.fmu", fmi=fmi)
+    assert validate_fmu(str(fmu)) == []
+    n = 3000
+    t = np.arange(n) * DT
+    U = np.c_[0.1 * np.sin(20 * t), 0.08 * np.sin(20 * t - 0.3)]
+    runs = []
+    for s in (PIDF(parameters=par), FMUSlave(fmu, "pidf")):
+        s.setup(0.0)
+        y = []
+        for k in range(n):
+            s.set(["x_ref", "x"], list(U[k]))
+            y.append(s.get(["u"])[0])
+            s.step(k * DT, DT)
+        s.close()
+        runs.append(np.array(y))
+    assert np.abs(runs[0]).max() >= 0.3          # saturation reached
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-12)
+
+
+def test_state_encoding_is_exact_and_refuses_unknown_objects():
+    state = ({"a": 0.1 + 0.2, "b": True}, 1.5, {"play": {"x": np.array([1e-300, -2.5, np.pi])}, "n": [1, (2, 3)]})
+    back = decode_state(encode_state(state))
+    assert back[0] == state[0] and back[1] == state[1] and back[2]["n"] == [1, (2, 3)]
+    assert np.array_equal(back[2]["play"]["x"], state[2]["play"]["x"])
+    with pytest.raises(TypeError):
+        encode_state({"f": object()})
+
+
+_ISOLATED_HOST = r"""
+import sys
+sys.path.append(sys.argv[1])      # site-packages, but its .pth files (the editable lsffc-cosim) are not processed
+try:
+    import lsffc_cosim
+    sys.exit("lsffc_cosim is importable in the isolated host")
+except ImportError:
+    pass
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[2])
+vr = {v.name: v.valueReference for v in md.modelVariables}
+f = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[2]), modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="iso")
+f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode()
+x = np.load(sys.argv[3]); y = []
+for k, xk in enumerate(x):
+    f.setReal([vr["x_des"]], [float(xk)]); y.append(f.getReal([vr["u"]])[0]); f.doStep(k * 1e-3, 1e-3)
+f.terminate(); f.freeInstance()
+np.save(sys.argv[4], np.array(y))
+print(sys.modules["lsffc_cosim"].__file__)
+"""
+
+
+def test_python_fmu_runs_where_lsffc_cosim_is_not_installed(models, tmp_path):
+    """A Python host with numpy and fmpy but without lsffc-cosim uses the sources bundled in the FMU."""
+    model, path = models["linear"]
+    fmu = build_feedforward_fmu(path, tmp_path / "ffwd.fmu", fmi=2)
+    x = _x(500, 0.009, 4)
+    np.save(tmp_path / "x.npy", x)
+    site_packages = os.path.dirname(os.path.dirname(np.__file__))
+    r = subprocess.run([sys.executable, "-S", "-c", _ISOLATED_HOST, site_packages, str(fmu), str(tmp_path / "x.npy"),
+                        str(tmp_path / "y.npy")], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "resources" in r.stdout                      # the bundled copy was imported
+    assert np.max(np.abs(np.load(tmp_path / "y.npy") - _in_process(model, x))) <= 1e-9
