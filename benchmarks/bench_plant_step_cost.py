@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 
-def c_host(path, n, cpu):
+def c_host(path, n, cpu, parameters=None):
     from lsffc_cosim.fmi.chost import run_fmu
 
-    r = run_fmu(path, {"x_ref": np.full(n, 0.005)}, ["x"], h=1e-3, repeat=5, cpu=cpu)
+    r = run_fmu(path, {"x_ref": np.full(n, 0.005)}, ["x"], h=1e-3, repeat=5, cpu=cpu, parameters=parameters)
     return r.us_per_step
 
 
@@ -97,6 +97,9 @@ def main():
         path = build_actuator_fmu("benchmark2020", fmi=2, variant=variant)
         n = args.steps
         rows.append((variant, "C host (set + doStep + get)", c_host(path, n, args.cpu), "<= 1"))
+        if variant == "nonlinear":
+            rows.append((variant, "C host, cs_step_max = 0.25 ms (4 RK4 substeps)",
+                         c_host(path, n, args.cpu, {"cs_step_max": 2.5e-4}), "<= 1"))
         rows.append((variant, "fmpy FMU2Slave set + doStep + get", fmpy_loop(path, n // 2, raw=False), "<= 6"))
         rows.append((variant, "fmpy raw ctypes fmi2SetReal + fmi2DoStep + fmi2GetReal", fmpy_loop(path, n, raw=True),
                      "<= 6"))
