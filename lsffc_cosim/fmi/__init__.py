@@ -7,6 +7,10 @@ model-specific part is CasADi-generated C plus a generated ``model_config.h``. P
   and the CasADi functions. Continuous models give ``ode(x, u, p) -> xdot`` (FMI 2 ME + CS; CS integrates with
   RK4 in ceil(h / cs_step_max) substeps, ``cs_step_max`` being a tunable parameter); discrete models give
   ``update(x, u, p, h) -> x_next`` (CS only, one update per doStep). Both give ``output(x, u, p) -> y``.
+  Linear continuous models may set ``exact_zoh=True`` (optionally with ``zoh_guard(x, u, p) >= 0`` marking where
+  they are linear): doStep then applies the exact zero-order-hold map expm([[A, B], [0, 0]] h), computed in C
+  and refreshed when a parameter or h changes, falling back to RK4 where the guard fails; the Boolean parameter
+  ``cs_exact_zoh`` switches it off at run time.
 * `export.export_fmu(spec, fmi=2|3, out=None) -> Path`: generate, compile (gcc), zip with sources, cache by
   content under ``cache_dir()/fmu``. Parameter bounds are enforced at set time (fmi2Error and a log message
   naming the variable); NaN/Inf inputs and unknown value references give fmi2Error; FMU state get/set/serialize,
