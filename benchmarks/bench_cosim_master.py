@@ -12,8 +12,8 @@ training range; 1 ms step, ``--steps`` steps, the best of ``--repeat`` runs. Con
 * the bare C host (``fmu/fastpath/bare_host.c``: dlopen + fmi2 calls, no Python): the limit
 
 libcosim and ecospy get x_des from a signal-source FMU (a discrete oscillator, the same sine up to rounding);
-our master and the C host compute it. Every row is also run with a static-gain controller (u = 20 x_des, a
-``DiscreteLinearSlave`` / DLTI FMU) to show the cost of the co-simulation itself. The whole process is pinned to
+our master and the C host compute it. Every row is also run with a static-gain controller (u = 20 x_des, a minimal
+native slave / a DLTI FMU) to show the cost of the co-simulation itself. The whole process is pinned to
 CPU 0. Targets: Python path with a native controller slave <= 10 us/step; fast path <= 1.5 us/step.
 
 Run: .venv/bin/python benchmarks/bench_cosim_master.py [--steps 20000] [--repeat 3] [--support 400]
@@ -204,7 +204,6 @@ def main():
     from lsffc_cosim.control.fmu_native import build_feedforward_native_fmu
     from lsffc_cosim.control.fmu_python import build_feedforward_fmu
     from lsffc_cosim.cosim.fmu_slave import FMUSlave
-    from lsffc_cosim.cosim.linear import DiscreteLinearSlave
     from lsffc_cosim.cosim.testfmu import build_dlti_fmu
     from lsffc_cosim.paths import cache_dir
     from lsffc_cosim.plant.build import build_actuator_fmu
@@ -224,7 +223,7 @@ def main():
         return FMUSlave(plant, "plant", {"inner_loop": False})
 
     def native_gain():
-        return DiscreteLinearSlave("ctrl", [[0.0]], [[0.0]], [[0.0]], [[GAIN]])
+        return _Gain("ctrl")
 
     rows, figures = [], {}
     ref = {}
@@ -235,7 +234,9 @@ def main():
 
     def ours(label, key, make_lssvm, make_gain, fast):
         a, ra = run_ours(lambda: {"ctrl": make_lssvm(), "plant": P()}, n, xdes, fast, args.repeat)
-        b, rb = run_ours(lambda: {"ctrl": make_gain(), "plant": P()}, n, xdes, fast, args.repeat, "u0", "y0")
+        g = make_gain()
+        names = ("u0", "y0") if "u0" in g.inputs else ("x_des", "u")
+        b, rb = run_ours(lambda: {"ctrl": make_gain(), "plant": P()}, n, xdes, fast, args.repeat, *names)
         ref.setdefault("lssvm", ra)
         ref.setdefault("gain", rb)
         dev = max(np.max(np.abs(ra["plant.x"] - ref["lssvm"]["plant.x"])),
@@ -300,6 +301,29 @@ def main():
     if args.json:
         figures["controller_alone_us"] = ctrl_us
         args.json.write_text(json.dumps(figures, indent=2))
+
+
+def _gain_class():
+    from lsffc_cosim.cosim.slave import Slave
+
+    class Gain(Slave):
+        """u = GAIN x_des: a native controller slave that costs (almost) nothing."""
+        inputs = {"x_des": 0.0}
+        outputs = {"u": 0.0}
+        parameters = {}
+        feedthrough = {"u": {"x_des"}}
+
+        def _outputs(self):
+            self.values["u"] = GAIN * self.values["x_des"]
+
+        def _do_step(self, t, h):
+            pass
+
+    return Gain
+
+
+def _Gain(name):
+    return _gain_class()(name)
 
 
 if __name__ == "__main__":

@@ -75,3 +75,27 @@ def test_fast_path_refused_or_skipped_for_python_slaves(fmus):
         Master(slaves, CONN, H, fastpath=True).run(0.1)
     res = Master(slaves, CONN, H, fastpath="auto").run(0.1)
     assert res.stats["fastpath"] is False
+
+
+def test_fast_path_actuator_with_native_pidf_fmu_equals_python_path_and_native_pidf(tmp_path):
+    build = pytest.importorskip("lsffc_cosim.plant.build")
+    fmu_native = pytest.importorskip("lsffc_cosim.control.fmu_native")
+    from lsffc_cosim.control.pidf import PIDF
+
+    gains = {"kp": 40.0, "ki": 300.0, "kd": 0.05, "tf": 0.005}
+    plant = build.build_actuator_fmu("sharghi2020")
+    pidf = fmu_native.build_pidf_native_fmu(gains, tmp_path / "pidf.fmu")
+    conn = [("plant.x", "ctrl.x"), ("ctrl.u", "plant.u_valve")]
+    xr = 0.01 * np.sin(2 * np.pi * 1.5 * H * np.arange(1001))
+
+    def go(ctrl, fast):
+        s = {"plant": FMUSlave(plant, "plant", {"inner_loop": False}), "ctrl": ctrl}
+        return Master(s, conn, H, fastpath=fast).run(1.0, inputs={"ctrl.x_ref": xr}, record=["plant.x", "ctrl.u"])
+
+    py = go(FMUSlave(pidf, "ctrl"), False)
+    fast = go(FMUSlave(pidf, "ctrl"), True)
+    native = go(PIDF("ctrl", gains), False)
+    assert fast.stats["fastpath"] and np.array_equal(py.data, fast.data)
+    # the C PIDF and the Python PIDF implement the same difference equations
+    assert np.max(np.abs(native["plant.x"] - py["plant.x"])) <= 1e-9 * np.max(np.abs(py["plant.x"]))
+    assert np.max(np.abs(py["plant.x"])) > 1e-3

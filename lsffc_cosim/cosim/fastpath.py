@@ -243,27 +243,16 @@ class FastPlan:
         return {"wall_s": wall, "us_per_step": 1e6 * wall / n, "fastpath": True}
 
     def _raise(self, fail: _Fail):
-        from .fmu_slave import status_name
+        from .master import divergence_error, status_error
 
-        t = self.m.t0 + fail.k * self.m.step
         if fail.kind == 1:
             c = self.comps[fail.comp]
-            s = self.m.slaves[c]
-            if fail.status == 4:
-                s.mark_fatal()
-            fn = {1: "fmi2SetReal", 2: "fmi2SetReal", 3: "fmi2GetReal", 4: "fmi2DoStep", 5: "fmi2DoStep"}[fail.op]
-            raise RunError(f"component {c!r} failed at t={t:.9g} s: {fn} returned "
-                           f"{status_name(2, fail.status)} ({fail.status})")
-        if fail.kind == 3:
-            ref, _, lo, hi = self.prog.bounds[fail.index]
-            raise RunError(f"diverged at t={t:.9g} s: {ref} left its bounds [{lo}, {hi}]")
-        bad = []
-        for c in self.comps:
-            for j, v in enumerate(self.prog.outs[c]):
-                x = self.V[self.out_slot[c] + j]
-                if not math.isfinite(x):
-                    bad.append(f"{c}.{v} = {x}")
-        raise RunError(f"diverged at t={t:.9g} s: non-finite value(s): {', '.join(bad)}")
+            fn = {1: "SetReal", 2: "SetReal", 3: "GetReal", 4: "DoStep", 5: "DoStep"}[fail.op]
+            raise status_error(self.m.slaves[c], c, self.m.t0 + fail.k * self.m.step, fn, fail.status)
+        ref = self.prog.bounds[fail.index][0] if fail.kind == 3 else None
+        values = [(f"{c}.{v}", self.V[self.out_slot[c] + j]) for c in self.comps
+                  for j, v in enumerate(self.prog.outs[c])]
+        raise divergence_error(self.m, fail.k, ref, values)
 
 
 def addr(fn) -> int:

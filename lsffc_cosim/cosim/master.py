@@ -625,27 +625,17 @@ class _Plan:
 
     # failures -----------------------------------------------------------------------------------------------
     def _status(self, i, t, st):
-        from .fmu_slave import status_name
         c = self.comps[i]
-        s = self.m.slaves[c]
-        if st == 4 and hasattr(s, "mark_fatal"):
-            s.mark_fatal()
-        fmi = getattr(s, "fmi", 2)
-        raise RunError(f"component {c!r} failed at t={t:.9g} s: fmi{fmi}DoStep returned "
-                       f"{status_name(fmi, st)} ({st})")
+        raise status_error(self.m.slaves[c], c, t, "DoStep", st)
 
     def _sync_status(self, i, t, code):
-        s = self.m.slaves[self.comps[i]]
-        fmi = getattr(s, "fmi", 2)
+        c = self.comps[i]
+        s = self.m.slaves[c]
         which, st = divmod(code, 8)
-        if which == 2:
-            self._status(i, t, st)
-        if st == 4 and hasattr(s, "mark_fatal"):
-            s.mark_fatal()
-        from .fmu_slave import status_name
-        fn = {1: "SetReal" if fmi == 2 else "SetFloat64", 3: "GetReal" if fmi == 2 else "GetFloat64"}[which]
-        raise RunError(f"component {self.comps[i]!r} failed at t={t:.9g} s: fmi{fmi}{fn} returned "
-                       f"{status_name(fmi, st)} ({st})")
+        fn = {1: "SetReal", 2: "DoStep", 3: "GetReal"}[which]
+        if getattr(s, "fmi", 2) == 3 and which != 2:
+            fn = fn.replace("Real", "Float64")
+        raise status_error(s, c, t, fn, st)
 
     def _fault(self, i, t, e):
         c = self.comps[i]
@@ -654,17 +644,9 @@ class _Plan:
         raise RunError(f"component {c!r} failed at t={t:.9g} s: {type(e).__name__}: {e}") from e
 
     def _diverged(self, k, ref):
-        t = self.m.t0 + k * self.m.step
-        if ref is not None:
-            lo, hi = self.m.bounds[ref]
-            raise RunError(f"diverged at t={t:.9g} s: {ref} left its bounds [{lo}, {hi}]")
-        bad = []
-        for c in self.comps:
-            ob = self.ns[f"ob{self.cid[c]}"]
-            for j, v in enumerate(self.bufs[c][1]):
-                if not math.isfinite(ob[j]):
-                    bad.append(f"{c}.{v} = {ob[j]}")
-        raise RunError(f"diverged at t={t:.9g} s: non-finite value(s): {', '.join(bad)}")
+        values = [(f"{c}.{v}", self.ns[f"ob{self.cid[c]}"][j]) for c in self.comps
+                  for j, v in enumerate(self.bufs[c][1])]
+        raise divergence_error(self.m, k, ref, values)
 
     def _pace(self, k):
         target = self._wall0 + (k * self.m.step) / self.m.realtime
@@ -752,6 +734,26 @@ def _native_buffers(s: Slave, ins, outs):
 
 def _noop():
     pass
+
+
+def status_error(slave, comp: str, t: float, fn: str, st: int) -> RunError:
+    """The report of an FMU call that returned ``st`` (> Warning); after Fatal the slave is marked."""
+    from .fmu_slave import status_name
+
+    if st == 4 and hasattr(slave, "mark_fatal"):
+        slave.mark_fatal()
+    fmi = getattr(slave, "fmi", 2)
+    return RunError(f"component {comp!r} failed at t={t:.9g} s: fmi{fmi}{fn} returned {status_name(fmi, st)} ({st})")
+
+
+def divergence_error(m: Master, k: int, ref: str | None, values) -> RunError:
+    """The report of the divergence guard at step ``k``: a bound of ``ref`` left, or the non-finite ``values``."""
+    t = m.t0 + k * m.step
+    if ref is not None:
+        lo, hi = m.bounds[ref]
+        return RunError(f"diverged at t={t:.9g} s: {ref} left its bounds [{lo}, {hi}]")
+    bad = [f"{name} = {v}" for name, v in values if not math.isfinite(v)]
+    return RunError(f"diverged at t={t:.9g} s: non-finite value(s): {', '.join(bad)}")
 
 
 class _Extrapolator:
