@@ -127,3 +127,12 @@ def test_spec_errors_are_named():
     spec.outputs = [Var("e", 0.0)]
     with pytest.raises(ValueError, match="duplicate variable names"):
         export_fmu(spec)
+
+
+def test_package_docstring_example_runs():
+    import lsffc_cosim.fmi as fmi_pkg
+
+    block = fmi_pkg.__doc__.split("::", 1)[1].split("Variable names must")[0]
+    ns = {}
+    exec("\n".join(line[4:] for line in block.splitlines()), ns)
+    assert np.allclose(ns["res"]["u"], 2.0 + 95.0 * 1e-3 * np.arange(1, 11), atol=1e-12)
