@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .hysteresis import StopOperatorBank, _play_scan
+from .hysteresis import StopOperatorBank, _play_scan, _stop_from_play
 
 DERIVATIVES = ("backward", "filtered", "none")
 STOP_INPUTS = ("x", "xdot")
@@ -205,7 +205,7 @@ class FeatureBuilder:
         for name, bank in self.banks_.items():
             sig = x if name == "x" else xdot
             p = _play_scan(sig, bank.thresholds_, np.zeros_like(bank.thresholds_))
-            blocks.append((sig[None, :] - p).T)
+            blocks.append(_stop_from_play(sig[None, :], p, bank.thresholds_[:, None]).T)
         for j in range(1, self.lags + 1):
             lag = np.empty(N)
             lag[:j] = x[0]

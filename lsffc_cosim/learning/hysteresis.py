@@ -5,6 +5,8 @@ Definitions, for a threshold r >= 0 and samples x_0, x_1, ...::
     play:  p_k = min(max(p_{k-1}, x_k - r), x_k + r)          (backlash)
     stop:  s_k = x_k - p_k = min(r, max(-r, x_k - x_{k-1} + s_{k-1}))   (elastic-perfectly-plastic)
 
+(the computed stop value is clip(x_k - p_k, -r, r): the clamp only removes round-off, keeping |s| <= r exact)
+
 Initial state (documented choice, the "virgin" state): before the first sample the input is 0 and the stop
 operator holds ``s0`` (default 0), i.e. the play state is ``p_{-1} = -s0``. So ``s_0 = clip(x_0 + s0, -r, r)``.
 
@@ -68,6 +70,11 @@ def _play_scan(x: np.ndarray, r: np.ndarray, p0: np.ndarray) -> np.ndarray:
     return out
 
 
+def _stop_from_play(x, p, r):
+    """s = x - p, clamped to [-r, r] so that |s| <= r also holds after round-off (x - (x - r) may exceed r)."""
+    return np.minimum(np.maximum(x - p, -r), r)
+
+
 def play_operator(x, r, p0=0.0) -> np.ndarray:
     """Play (backlash) operator of the series ``x`` for threshold(s) ``r``.
 
@@ -92,7 +99,7 @@ def stop_operator(x, r, s0=0.0) -> np.ndarray:
     if np.any(np.abs(s0) > r_arr):
         raise ValueError("s0 must satisfy |s0| <= r")
     p = _play_scan(x, r_arr, -s0)
-    s = x[None, :] - p
+    s = _stop_from_play(x[None, :], p, r_arr[:, None])
     return s[0] if scalar else s
 
 
@@ -143,7 +150,7 @@ class StopOperatorBank:
         x = _as_signal(x)
         p0 = np.zeros_like(self.thresholds_) if initial_state is None else np.asarray(initial_state, float)
         p = _play_scan(x, self.thresholds_, p0)
-        return (x[None, :] - p).T
+        return _stop_from_play(x[None, :], p, self.thresholds_[:, None]).T
 
     def fit_transform(self, x, y=None):
         return self.fit(x).transform(x)
@@ -156,7 +163,7 @@ class StopOperatorBank:
         x_k = float(x_k)
         p = np.minimum(np.maximum(self._p, x_k - self.thresholds_), x_k + self.thresholds_)
         self._p = p
-        return x_k - p
+        return _stop_from_play(x_k, p, self.thresholds_)
 
     def get_state(self) -> np.ndarray:
         self._check_fitted()

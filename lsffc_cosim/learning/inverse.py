@@ -7,7 +7,7 @@ CasADi, without reading this code):
    ``[x_k, xdot_k, s_{r_1}(x)_k .. s_{r_n}(x)_k, (stop ops of xdot), x_{k-1} .. x_{k-L}, extra_k, (extra dots)]``
 
    * stop operators: thresholds ``thresholds_`` (= ``features_.banks_["x"].thresholds_``, r_i = i/(n+1) max|x|);
-     play state p (initially 0), per sample p <- min(max(p, x_k - r), x_k + r), s = x_k - p;
+     play state p (initially 0), per sample p <- min(max(p, x_k - r), x_k + r), s = min(max(x_k - p, -r), r);
    * ``derivative_``: "backward": d_k = (x_k - x_{k-1})/dt (x_{-1} = x_0); "filtered": y_k = a y_{k-1} +
      (1-a) d_k with a = ``filter_pole_`` = exp(-2 pi f_c dt), y_{-1} = 0; "none"; ``dt_`` is the sample time;
    * ``lags_`` past samples of x (initially x_0); extra channels as given (``extra_names_``).
@@ -39,7 +39,7 @@ import warnings
 import numpy as np
 
 from .features import FeatureBuilder, _check_series, check_dt
-from .lssvr import LSSVR
+from .lssvr import LSSVR, blas_single_thread
 from .modelfile import load_model, save_model
 
 KIND = "InverseHysteresisModel"
@@ -60,7 +60,7 @@ class InverseHysteresisModel:
                  sigma2=None, degree=3, coef0=1.0, solver="auto", n_components=None, max_dual_samples=3000,
                  prototypes="renyi", derivative_cutoff_hz=None, stop_inputs=("x",), extra_derivative=False,
                  extra_names=None, cost="cv", folds=10, blocked=True, tune_method="csa+simplex",
-                 tune_max_samples=2000, standardize=True, clip_output=True, clip_margin=0.0, random_state=None):
+                 tune_max_samples=1000, standardize=True, clip_output=True, clip_margin=0.0, random_state=None):
         self.n_operators = n_operators
         self.kernel = kernel
         self.derivative = derivative
@@ -294,7 +294,8 @@ class InverseHysteresisModel:
             self._check_range(a, e)
             F = self.features_.transform(a, e)
             if exact:
-                outs.append(np.array([self._f_row(F[k]) for k in range(F.shape[0])]))
+                with blas_single_thread():
+                    outs.append(np.array([self._f_row(F[k]) for k in range(F.shape[0])]))
             else:
                 v = self.regressor_.predict(F)
                 if self.output_clip_ is not None:

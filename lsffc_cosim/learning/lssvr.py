@@ -38,6 +38,7 @@ Fitted attributes (everything a code generator needs; all in the standardised sp
 """
 from __future__ import annotations
 
+import contextlib
 import numbers
 
 import numpy as np
@@ -50,6 +51,15 @@ from .kernels import KERNELS, kernel_diag, kernel_matrix
 SOLVERS = ("auto", "dual", "primal", "nystrom")
 PROTOTYPES = ("renyi", "kmeans", "random")
 _CHUNK = 4096  # rows per kernel block in Nystrom fitting and in prediction
+_SMALL = 2048  # below this size BLAS threads cost more than they give (and stall badly on a loaded machine)
+
+
+def blas_single_thread(n: int = 0):
+    """Context limiting BLAS to one thread for problems of size n <= _SMALL (a no-op above)."""
+    if n > _SMALL:
+        return contextlib.nullcontext()
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 # ----------------------------------------------------------------------------------------------- linear algebra
@@ -74,7 +84,7 @@ def solve_bordered(H: np.ndarray, Y: np.ndarray, overwrite: bool = False):
         factor = ("eig", (w, Q))
     nu = sol[:, -1]
     v = sol[:, :-1]
-    b = nu @ Y / nu.sum() if False else v.sum(axis=0) / nu.sum()
+    b = v.sum(axis=0) / nu.sum()          # 1'H^-1 y / 1'H^-1 1 (the GLS mean of y)
     alpha = v - nu[:, None] * b[None, :]
     return alpha, b, factor
 
@@ -251,6 +261,10 @@ class LSSVR(RegressorMixin, BaseEstimator):
     def fit(self, X, y):
         self._check_params()
         X, y = self._validate_fit_input(X, y)
+        with blas_single_thread(X.shape[0]):
+            return self._fit(X, y)
+
+    def _fit(self, X, y):
         self._y_1d = y.ndim == 1
         Y = y.reshape(-1, 1) if self._y_1d else y
         Z, Ys = self._standardize_fit(X, Y)

@@ -32,7 +32,7 @@ from sklearn.base import clone
 
 from .csa import csa
 from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
-from .lssvr import LSSVR, select_prototypes
+from .lssvr import LSSVR, blas_single_thread, select_prototypes
 
 COSTS = ("loo", "cv", "gcv")
 METHODS = ("csa+simplex", "grid")
@@ -232,7 +232,7 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
                         "cost": val, "stage": stage})
         return val
 
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), blas_single_thread(N):
         if method == "grid":
             best_x, best_f = _grid(lambda p: objective(p, "grid"), dim)
         else:
