@@ -39,8 +39,21 @@ def causality_attrs(kind: str, continuous: bool) -> str:
     }[kind]
 
 
-def _unit_attr(var) -> str:
-    return f" unit={q(var.unit)}" if var.unit and var.unit != "1" else ""
+def real_attrs(slot, continuous: bool, derivative_of: int) -> str:
+    """unit/min/max/nominal/derivative/start attributes of a real variable (``derivative_of``: index or VR)."""
+    v = slot.var
+    extra = f" unit={q(v.unit)}" if v.unit and v.unit != "1" else ""
+    if v.min is not None:
+        extra += f" min={q(fmt(v.min))}"
+    if v.max is not None:
+        extra += f" max={q(fmt(v.max))}"
+    if slot.kind == "state" and continuous and v.nominal != 1.0:
+        extra += f" nominal={q(fmt(v.nominal))}"
+    if slot.kind == "derivative":
+        extra += f' derivative="{derivative_of}"'
+    if slot.kind not in ("output", "derivative"):
+        extra += f" start={q(fmt(v.start))}"
+    return extra
 
 
 def model_description(layout: Layout, guid: str, sources: list[str], timestamp: str = "") -> str:
@@ -77,19 +90,7 @@ def model_description(layout: Layout, guid: str, sources: list[str], timestamp: 
         if v.type == "Boolean":
             body += f'      <Boolean start="{"true" if v.start else "false"}"/>\n'
         else:
-            extra = _unit_attr(v)
-            if v.min is not None:
-                extra += f' min={q(fmt(v.min))}'
-            if v.max is not None:
-                extra += f' max={q(fmt(v.max))}'
-            if s.kind == "state" and spec.continuous and v.nominal != 1.0:
-                extra += f' nominal={q(fmt(v.nominal))}'
-            if s.kind == "derivative":
-                extra += f' derivative="{index[s.state_index + 1]}"'
-            if s.kind in ("output", "derivative"):
-                body += f"      <Real{extra}/>\n"
-            else:
-                body += f"      <Real{extra} start={q(fmt(v.start))}/>\n"
+            body += f"      <Real{real_attrs(s, spec.continuous, index[s.state_index + 1] if s.kind == 'derivative' else 0)}/>\n"
         body += "    </ScalarVariable>\n"
     body += "  </ModelVariables>\n"
     x0, u0, y0, dx0 = (layout.offsets[k] for k in ("x", "u", "y", "dx"))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from xml.sax.saxutils import quoteattr as q
 
-from .fmi2 import GENERATION_TOOL, _unit_attr, causality_attrs, fmt, unit_definitions
+from .fmi2 import GENERATION_TOOL, causality_attrs, fmt, real_attrs, unit_definitions
 from .layout import Layout
 
 
@@ -35,17 +35,7 @@ def model_description(layout: Layout, guid: str, sources: list[str], timestamp: 
             out += (f'    <Boolean name={q(v.name)} valueReference="{s.vr}" {attrs}{desc}'
                     f' start="{"true" if v.start else "false"}"/>\n')
             continue
-        extra = _unit_attr(v)
-        if v.min is not None:
-            extra += f" min={q(fmt(v.min))}"
-        if v.max is not None:
-            extra += f" max={q(fmt(v.max))}"
-        if s.kind == "state" and spec.continuous and v.nominal != 1.0:
-            extra += f" nominal={q(fmt(v.nominal))}"
-        if s.kind == "derivative":
-            extra += f' derivative="{s.state_index + 1}"'
-        if s.kind not in ("output", "derivative"):
-            extra += f" start={q(fmt(v.start))}"
+        extra = real_attrs(s, spec.continuous, s.state_index + 1)
         out += f'    <Float64 name={q(v.name)} valueReference="{s.vr}" {attrs}{desc}{extra}/>\n'
     out += "  </ModelVariables>\n  <ModelStructure>\n"
     x0, u0, y0, dx0 = (layout.offsets[k] for k in ("x", "u", "y", "dx"))
