@@ -85,7 +85,7 @@ def make_layout(spec: ModelSpec) -> Layout:
     L.offsets["dx"] = len(L.reals)
     if spec.continuous:
         for k, v in enumerate(spec.states):
-            unit = f"{v.unit}/s" if v.unit and v.unit != "1" else "1/s"
+            unit = "1/s" if not v.unit or v.unit == "1" else (v.unit + "2" if v.unit.endswith("/s") else v.unit + "/s")
             L.reals.append(Slot(Var(f"der({v.name})", 0.0, unit, f"time derivative of {v.name}"), "derivative",
                                 len(L.reals) + 1, L.offsets["x"] + k))
     for v in bool_params:
