@@ -155,3 +155,32 @@ def test_model_structure_dependencies_match_the_jacobians():
     got = {u.variable.name: {d.name for d in u.dependencies} for u in md.derivatives + md.outputs}
     assert got == expect
     assert all(not ({"x_ref", "u_valve"} & got[o]) for o in ("x", "xdot", "force", "p_load", "spool"))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_physical_parameter_is_tunable_by_name(seed):
+    """Scale every parameter by a random factor, set them by name in the C host, compare with the exact ZOH
+    solution of `linear_state_space` for the same values: checks name -> value reference -> CasADi order."""
+    from lsffc_cosim.fmi.chost import run_fmu
+    from lsffc_cosim.plant.model import PHYSICAL
+    from lsffc_cosim.plant.params import load_params
+
+    rng = np.random.default_rng(seed)
+    p = dict(load_params("benchmark2020"))
+    for k in PHYSICAL:
+        p[k] *= rng.uniform(0.7, 1.4)
+    inner = bool(seed % 2 == 0)
+    p["inner_loop"] = float(inner)
+    A, B, C, D = linear_state_space(p, inner)
+    col = 0 if inner else 1
+    h, n = 1e-3, 300
+    u = 0.002 * np.sin(2 * np.pi * 3 * np.arange(n) * h)
+    res = run_fmu(build_actuator_fmu("benchmark2020"), {["x_ref", "u_valve"][col]: u}, ["x", "force", "spool"],
+                  h=h, parameters={**{k: p[k] for k in PHYSICAL}, "inner_loop": inner})
+    P, G = _zoh(A, B[:, [col]], h)
+    x, ref = np.zeros(5), []
+    for uk in u:
+        x = P @ x + G[:, 0] * uk
+        ref.append(C[[0, 2, 4]] @ x)
+    ref = np.array(ref)
+    assert np.all(np.max(np.abs(res.y - ref), axis=0) < 1e-9 * np.max(np.abs(ref), axis=0))
