@@ -396,7 +396,9 @@ class Program:
     def __init__(self, m: Master, ext: dict, rec: list[str]):
         comps = list(m.slaves)
         self.comps = comps
+        self._m = m
         jacobi = m.algorithm == "jacobi"
+        self.jacobi = jacobi
         rate = {c: m.rates.get(c, 1) for c in comps}
         self.rate = rate
         ins = {c: [] for c in comps}
@@ -481,6 +483,12 @@ class Program:
         pulled_in_a = {op[2] for op in self.A if op[1] == "pull"}
         fuse = {c for c in self.comps if self.rate[c] == 1 and c not in in_loop and c not in pulled_in_a}
         self.A = [op for op in self.A if not (op[1] == "push" and op[2] in fuse)]
+        # a native slave whose published outputs all have feedthrough is set (refreshing them) before anyone
+        # reads them again: its post-step refresh is wasted work
+        pushed = {op[2] for op in self.A if op[1] == "push"}
+        self.deferred = {c for c in self.comps if c in pushed and c not in fuse and c not in in_loop
+                         and self.rate[c] == 1 and self.outs[c] and all(self._m._feeds(c, v) for v in self.outs[c])
+                         and not self.jacobi and _plain_step(self._m.slaves[c])}
         self.B = [(0, "sync", c, 1) if c in fuse else op for op, c in zip(self.B, self.comps)]
         self.C = [op for op in self.C if op[2] not in fuse]
         self.fused = fuse
@@ -488,9 +496,11 @@ class Program:
 
 def _merge_pushes(ops: list[tuple]) -> list[tuple]:
     """A push followed only by more sets of the same component (same guard) is dropped: those inputs then go
-    in one set call."""
+    in one set call; a pull right after the same pull is dropped."""
     out: list[tuple] = []
     for op in ops:
+        if op[1] == "pull" and out and out[-1] == op:
+            continue
         if op[1] == "set" and out:
             j = len(out) - 1
             while j >= 0 and out[j][1] == "set" and out[j][2] == op[2]:
@@ -527,6 +537,8 @@ class _Plan:
             ns[f"ib{i}"], ns[f"push{i}"], ns[f"ob{i}"], ns[f"pull{i}"] = ib, push, ob, pull
             if hasattr(s, "bind_step"):
                 ns[f"step{i}"], fmu_status = s.bind_step(), True
+            elif c in prog.deferred:
+                ns[f"step{i}"], fmu_status = s.step_deferred, False
             else:
                 ns[f"step{i}"], fmu_status = s.step, False
             self.bufs[c] = (ins, outs, fmu_status)
@@ -851,6 +863,13 @@ class _LoopBlock:
         self.max_iter = max(self.max_iter, it)
         self.total += it
         self.calls += 1
+
+
+def _plain_step(s) -> bool:
+    """A native slave with the base class's step/set (so `Slave.step_deferred` is equivalent to step)."""
+    cls = type(s)
+    return isinstance(s, Slave) and not hasattr(s, "bind_step") and cls.step is Slave.step and \
+        cls.set is Slave.set and hasattr(s, "step_deferred")
 
 
 def _can_state(s) -> bool:

@@ -82,6 +82,13 @@ class Slave:
         self.time = t + h
         self._outputs()
 
+    def step_deferred(self, t: float, h: float) -> None:
+        """``step`` without refreshing the outputs afterwards. The master uses it only where the next call on
+        this slave sets its inputs (which refreshes them) and nothing reads its outputs in between, so the
+        post-step refresh would be thrown away. Subclasses that override ``step`` or ``set`` never get it."""
+        self._do_step(t, h)
+        self.time = t + h
+
     def get_state(self) -> Any:
         return (copy.deepcopy(self.values), getattr(self, "time", 0.0), copy.deepcopy(self._get_internal()))
 
