@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from lsffc_cosim.errors import InputError
-from lsffc_cosim.paper.filtering import bandpass, derivative, whole_cycles
+from lsffc_cosim.paper.filtering import bandpass, derivative, whole_cycle_window
 
 FS = 1000.0
 
@@ -61,15 +61,31 @@ def test_bad_band():
         bandpass(np.zeros(100), 15.0)
 
 
-def test_whole_cycles_cut_removes_the_end_offset():
+def _gain(f):
+    # |H_hp|^2 |H_lp|^2 of the zero-phase cascade: Butterworth orders 2 (0.1 Hz) and 4 (10 Hz)
+    return 1 / (1 + (0.1 / f) ** 4) / (1 + (f / 10.0) ** 8)
+
+
+@pytest.mark.parametrize("f", [0.5, 1.0, 3.0])
+def test_whole_cycles_filter_exactly_with_periodic_extension(f):
+    """A record that starts anywhere (phase 0.7) and is cut to whole cycles after the first one is filtered with
+    the analytic gain and zero phase up to its very ends; drift between the ends is removed too."""
     t = np.arange(0, 10.3, 1 / FS)
-    sig = np.sin(2 * np.pi * 1.0 * t + 0.7)  # starts and stops away from a zero crossing
-    cut = whole_cycles(sig, FS, 1.0)
-    assert abs(np.sin(2 * np.pi * t[cut.start] + 0.7)) < 0.05 and abs(np.sin(2 * np.pi * t[cut.stop - 1] + 0.7)) < 0.05
-    y = bandpass(sig[cut], FS)
-    tc = t[cut]
-    mid = (tc > tc[0] + 2) & (tc < tc[-1] - 1)
-    assert np.max(np.abs(y - sig[cut])[mid]) < 0.03
-    # the uncut record has an end offset much larger than that
-    y_full = bandpass(sig, FS)
-    assert np.max(np.abs(y_full - sig)[(t > 2) & (t < 9.3)]) > 0.05
+    x = np.sin(2 * np.pi * f * t + 0.7)
+    w = whole_cycle_window(t.size, FS, f, skip_cycles=1.0)
+    assert w.start == round(FS / f)
+    n_cycles = (w.stop - w.start) * f / FS
+    assert abs(n_cycles - round(n_cycles)) < 1e-9  # whole cycles in whole samples (3 Hz: multiples of 3 cycles)
+    drift = 0.05 + 0.004 * t[w]
+    y = bandpass(x[w] + drift, FS, cycle_samples=FS / f)
+    np.testing.assert_allclose(y, _gain(f) * x[w], atol=2e-4)
+    # the same record filtered without the periodic extension has edge transients far above that
+    y_odd = bandpass(x[w] + drift, FS)
+    assert np.max(np.abs(y_odd - _gain(f) * x[w])) > 10 * 2e-4
+
+
+def test_whole_cycle_window_errors():
+    with pytest.raises(InputError, match="less than 2 cycles"):
+        whole_cycle_window(1500, FS, 1.0)
+    with pytest.raises(InputError):
+        bandpass(np.zeros(100), FS, cycle_samples=500)

@@ -85,3 +85,20 @@ def test_p_loop_matches_the_closed_loop_transfer_function(fmu):
     assert math.hypot(s, c) / amp_mm == pytest.approx(abs(h), rel=0.01)
     # phase: the plant's own loop plus half a sample of the digital controller's hold
     assert math.atan2(c, s) == pytest.approx(np.angle(h) - np.pi * f * 1e-3, abs=0.01)
+
+
+def test_feedforward_in_the_loop_equals_the_offline_command(fmu):
+    """The FeedForwardController slave in the master loop sends the same command as the model's batch prediction
+    (so the P loop is bypassed and nothing else changes the valve input)."""
+    from lsffc_cosim.learning.inverse import InverseHysteresisModel
+
+    log = run_rig(20.0, 2.0, 2.0, seed=1, fmu=fmu).log
+    model = InverseHysteresisModel(n_operators=5, kernel="linear", tune=False, gamma=10.0)
+    model.fit(log.v_fdbk, log.v_cmd, 1e-3)
+    run = run_rig(20.0, 2.0, 2.0, seed=1, fmu=fmu, feedforward=model)
+    t = run.log.time
+    # the desired feedback voltage as the rig forms it: x_ref (m) on the 15 mm/V scale
+    v_pred = model.predict(1e3 * (1e-3 * 20.0 * np.sin(2 * np.pi * 2.0 * t)) / 15.0, 1e-3)
+    np.testing.assert_array_equal(run.v_ff, v_pred)
+    np.testing.assert_array_equal(run.log.v_cmd, quantize(v_pred))
+    assert run.log.meta["mode"] == "feedforward"

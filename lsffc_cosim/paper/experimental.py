@@ -33,7 +33,6 @@ at 1 Hz; Data #20 = 40 mm at 3 Hz, the only amplitudes run at 3 Hz); we follow t
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -348,10 +347,9 @@ def _feedforward(rows, fitted, records, fmu, quick, seed, progress):
         duration = record_duration(f, quick) if f in CYCLES else records[d].log.time[-1]
         n = int(round(duration / 1e-3))
         t = np.arange(n + 1) * 1e-3
-        v_des = a * np.sin(2 * np.pi * f * t) / DISP_PER_VOLT_MM
-        v_ff, _ = _predict(model, v_des, 1e-3)
-        run = run_rig(a, f, duration, seed=seed + 100 + d, v_ff=v_ff, fmu=fmu,
+        run = run_rig(a, f, duration, seed=seed + 100 + d, feedforward=model, fmu=fmu,
                       meta={"dataset": d, "protocol": f"feed-forward, Model {row['model']}"})
+        v_ff = run.v_ff
         x_meas_mm = run.log.v_fdbk * DISP_PER_VOLT_MM
         x_ref_mm = run.log.x_ref_mm
         row["ff_max_steady_ne_pct"] = round(max_steady_ne_pct(t, x_ref_mm, x_meas_mm, 1 / f, FF_SKIP), 4)

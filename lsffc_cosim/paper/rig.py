@@ -1,15 +1,16 @@
 """Virtual P-controlled test rig: the paper's KSEEL HIFI-J actuator with its Quiri controller (paper §4.3), noisy
 like a real one, run through the co-simulation master and logged in the lab's CSV format (`.logs`).
 
-Pieces (each a slave; the master steps them at 1 ms, which is also the logging rate of 1000 Hz):
+Pieces (each a slave; the master steps them at 1 ms, which is also the logging rate of 1000 Hz). The reference
+displacement x_ref (m) of the protocol is a sampled input of the master (one value per step, held over the step).
 
-The reference displacement x_ref (m) of the protocol and, for feed-forward runs, the command ``v_ff`` are sampled
-inputs of the master (one value per step, held over the step).
-
-``plant`` the ``hifij`` actuator FMU (FMI 2.0 CS) with its **inner loop off** (``inner_loop = false``): the rig's
-          P loop is modelled outside the FMU because the quantization of the channels sits inside that loop, and
-          the FMU's built-in loop works on the exact, continuous x. Input ``u_valve`` (V), output ``x`` (m).
+``plant`` the ``hifij`` actuator FMU (FMI 2.0 CS, nonlinear variant: orifice flow, end stops) with its **inner loop
+          off** (``inner_loop = false``): the rig's P loop is modelled outside the FMU because the quantization of
+          the channels sits inside that loop, and the FMU's built-in loop works on the exact, continuous x. Input
+          ``u_valve`` (V), output ``x`` (m).
 ``lvdt``  `LVDTSensor`: the analog feedback voltage ``v_analog = x * 10 V / 0.15 m + noise + hum + drift``.
+``ff``    (feed-forward runs) the control sub-package's `FeedForwardController` with the trained model, fed the
+          desired feedback voltage; its output replaces the P loop's command.
 ``ctrl``  `RigController`: the digital controller. D/A of the reference (mm -> +-10 V), A/D of the LVDT voltage,
           error in volts times the P gain 4.0 (Eq. 8), D/A of the command, clipped to +-10 V. All three channels
           are quantized with 16 bits over +-10 V (LSB = 20 V / 2^16 = 0.305 mV). With ``feedforward = 1`` the P loop
@@ -145,6 +146,7 @@ class RigRun:
 
     log: RigLog
     x_true_m: np.ndarray
+    v_ff: np.ndarray | None = None
 
 
 def rig_fmu(variant: str = "nonlinear") -> Path:
@@ -155,13 +157,16 @@ def rig_fmu(variant: str = "nonlinear") -> Path:
 
 
 def run_rig(amplitude_mm: float, frequency_hz: float, duration: float, seed: int = 0, *,
-            v_ff: np.ndarray | None = None, fmu: Path | None = None, meta: dict | None = None,
+            v_ff: np.ndarray | None = None, feedforward=None, fmu: Path | None = None, meta: dict | None = None,
             sensor: dict | None = None) -> RigRun:
     """One sinusoidal protocol ``x_ref = A sin(2 pi f t)`` on the rig for ``duration`` s, logged at 1000 Hz.
 
-    With ``v_ff`` (one command voltage per sample, ``round(duration / DT) + 1`` values) the P loop is bypassed and
-    ``v_ff`` drives the valve (feed-forward). ``sensor`` overrides `LVDTSensor` parameters (e.g. to switch the
-    noise off in tests). The run goes through `lsffc_cosim.cosim.master.Master` with Gauss-Seidel ordering.
+    Feed-forward (P loop bypassed, the command goes straight to the valve): either ``feedforward``, a fitted
+    inverse model (feedback volts -> command volts) run in the loop as the control sub-package's
+    `FeedForwardController` slave on the desired feedback voltage ``x_ref / 15 mm/V``, or ``v_ff``, a precomputed
+    command (one value per sample, ``round(duration / DT) + 1`` values). ``sensor`` overrides `LVDTSensor`
+    parameters (e.g. to switch the noise off in tests). The run goes through `lsffc_cosim.cosim.master.Master`
+    with Gauss-Seidel ordering.
     """
     from ..cosim.fmu_slave import FMUSlave
     from ..cosim.master import Master
@@ -171,27 +176,41 @@ def run_rig(amplitude_mm: float, frequency_hz: float, duration: float, seed: int
     n = int(round(duration / DT))
     t = np.arange(n + 1) * DT
     fmu = Path(fmu) if fmu is not None else rig_fmu()
+    if v_ff is not None and feedforward is not None:
+        raise InputError("give either v_ff or feedforward, not both")
+    ff_mode = v_ff is not None or feedforward is not None
     slaves = {
         "plant": FMUSlave(fmu, "plant", parameters={"inner_loop": False}),
         "lvdt": LVDTSensor("lvdt", {"seed": int(seed), **(sensor or {})}),
-        "ctrl": RigController("ctrl", {"feedforward": int(v_ff is not None)}),
+        "ctrl": RigController("ctrl", {"feedforward": int(ff_mode)}),
     }
     connections = [("plant.x", "lvdt.x"), ("lvdt.v_analog", "ctrl.v_fdbk_analog"), ("ctrl.v_cmd", "plant.u_valve")]
-    inputs = {"ctrl.x_ref": 1e-3 * amplitude_mm * np.sin(2 * np.pi * frequency_hz * t)}
+    x_ref = 1e-3 * amplitude_mm * np.sin(2 * np.pi * frequency_hz * t)
+    inputs = {"ctrl.x_ref": x_ref}
+    record = ["ctrl.x_ref_mm", "ctrl.v_ref", "ctrl.v_fdbk", "ctrl.v_cmd", "plant.x"]
+    if feedforward is not None:
+        from ..control.feedforward import FeedForwardController
+
+        ff = FeedForwardController(feedforward, "ff")
+        ff.on_warning = lambda msg: None  # the study reports extrapolation itself
+        slaves["ff"] = ff
+        connections.append(("ff.u", "ctrl.v_ff"))
+        inputs["ff.x_des"] = 1e3 * x_ref / DISP_PER_VOLT_MM
+        record.append("ff.u")
     if v_ff is not None:
         v_ff = np.asarray(v_ff, dtype=float)
         if v_ff.shape != (n + 1,):
             raise InputError(f"v_ff must hold {n + 1} samples (one per {DT} s over {duration} s), got {v_ff.shape}")
         inputs["ctrl.v_ff"] = v_ff
-    record = ["ctrl.x_ref_mm", "ctrl.v_ref", "ctrl.v_fdbk", "ctrl.v_cmd", "plant.x"]
     master = Master(slaves, connections, step=DT, algorithm="gauss-seidel")
     res = master.run(n * DT, inputs=inputs, record=record)
     m = {"sample_rate_hz": 1.0 / DT, "disp_per_volt_mm": DISP_PER_VOLT_MM, "p_gain": P_GAIN,
          "amplitude_mm": float(amplitude_mm), "frequency_hz": float(frequency_hz),
          "source": "virtual rig (lsffc_cosim.paper.rig)", "seed": int(seed),
-         "mode": "feedforward" if v_ff is not None else "p-loop"}
+         "mode": "feedforward" if ff_mode else "p-loop"}
     m.update(meta or {})
     log = RigLog(time=t, v_ref=np.asarray(res["ctrl.v_ref"], float),
                  v_fdbk=np.asarray(res["ctrl.v_fdbk"], float), v_cmd=np.asarray(res["ctrl.v_cmd"], float),
                  x_ref_mm=np.asarray(res["ctrl.x_ref_mm"], float), meta=m)
-    return RigRun(log=log, x_true_m=np.asarray(res["plant.x"], float))
+    return RigRun(log=log, x_true_m=np.asarray(res["plant.x"], float),
+                  v_ff=np.asarray(res["ff.u"], float) if feedforward is not None else v_ff)
