@@ -108,8 +108,19 @@ def rk4_map(A, B, h, nsub):
     return P, G
 
 
-@pytest.mark.parametrize("fmi", [2, 3])
-def test_actuator_fmu_with_native_pi_equals_the_discrete_loop(fmi):
+def zoh_map(A, B, h):
+    """Exact zero-order-hold map (matrix exponential of the augmented matrix)."""
+    from scipy.linalg import expm
+
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * h)
+    return E[:n, :n], E[:n, n:]
+
+
+@pytest.mark.parametrize("fmi,scheme", [(2, "rk4"), (3, "rk4"), (2, "zoh")])
+def test_actuator_fmu_with_native_pi_equals_the_discrete_loop(fmi, scheme):
     build = pytest.importorskip("lsffc_cosim.plant.build")
     from lsffc_cosim.plant.model import linear_state_space
 
@@ -118,13 +129,15 @@ def test_actuator_fmu_with_native_pi_equals_the_discrete_loop(fmi):
     kp, ki = 40.0, 400.0  # V/m, V/(m s): PI on e = x_ref - x, u = ki*q + kp*e, q+ = q + h e
     ctrl = DiscreteLinearSlave("ctrl", [[1.0]], [[H, -H]], [[ki]], [[kp, -kp]])
     plant = FMUSlave(path, "plant", parameters={"inner_loop": False})
-    if "cs_exact_zoh" in plant.parameters:  # compare against the RK4 map, the scheme written out below
-        plant = FMUSlave(path, "plant", parameters={"inner_loop": False, "cs_exact_zoh": False})
+    if "cs_exact_zoh" in plant.parameters:  # the plant offers both one-step maps: pick the one written out below
+        plant = FMUSlave(path, "plant", parameters={"inner_loop": False, "cs_exact_zoh": scheme == "zoh"})
+    elif scheme == "zoh":
+        pytest.skip("this actuator FMU has no exact ZOH map")
     n = 600
     xr = 0.01 * np.sin(2 * np.pi * 2 * H * np.arange(n + 1))
     res = Master({"plant": plant, "ctrl": ctrl}, [("plant.x", "ctrl.u1"), ("ctrl.y0", "plant.u_valve")], H).run(
         n * H, inputs={"ctrl.u0": xr}, record=["plant.x", "plant.force", "ctrl.y0"])
-    Phi, Gam = rk4_map(A, B[:, 1:2], H, nsub=10)  # cs_step_max = 0.1 ms
+    Phi, Gam = rk4_map(A, B[:, 1:2], H, nsub=10) if scheme == "rk4" else zoh_map(A, B[:, 1:2], H)
     x, q = np.zeros(A.shape[0]), 0.0
     ix, iforce = 0, 2
     X, F, U = [], [], []
