@@ -190,3 +190,11 @@ def test_callable_inputs_sampled_at_communication_points():
     g = DiscreteLinearSlave("g", [[0.0]], [[0.0]], [[0.0]], [[1.0]])
     res = Master({"g": g}, [], H).run(0.01, inputs={"g.u0": lambda t: math.sin(40 * t)}, record=["g.y0"])
     assert np.allclose(res["g.y0"], np.sin(40 * res.time), rtol=0, atol=1e-15)
+
+
+def test_failure_keeps_the_rows_in_memory_too():
+    with pytest.raises(RunError) as info:
+        Master({"boom": Exploding("boom")}, [], H, chunk=5).run(1.0, record=["boom.y"])
+    part = info.value.results
+    assert len(part) == 22 and part.time[-1] == pytest.approx(0.021)
+    assert np.allclose(part["boom.y"][1:], part.time[:-1], atol=1e-15)

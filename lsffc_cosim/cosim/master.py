@@ -38,7 +38,8 @@ Semantics of one macro step k, from t_k to t_{k+1} = t0 + (k+1)*step (inputs are
 * Guards: a NaN/Inf in any exchanged or recorded value, or a value outside ``bounds={"comp.var": (lo, hi)}``,
   stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a native
   slave) raises `RunError` naming component, time and status. In every case the rows up to the failure are in the
-  writer's file, and every slave is closed (FMU instances and temporary folders freed).
+  writer's file and in ``exc.results`` (a `Results`), and every slave is closed (FMU instances and temporary
+  folders freed).
 
 The loop is generated per configuration as straight-line Python (``Master.loop_source_`` after ``run``): each
 exchanged value is one assignment between preallocated buffers (ctypes arrays for FMUs), each FMU call a raw
@@ -296,9 +297,14 @@ class Master:
             if writer is not None:
                 writer.begin(rec)
             data = np.empty((n + 1, len(rec)))
-            stats.update(plan.execute(data, writer, progress))
-            results = Results(t0 + h * np.arange(n + 1), rec, data, stats)
-            return results
+            try:
+                stats.update(plan.execute(data, writer, progress))
+            except (RunError, KeyboardInterrupt) as exc:
+                # the rows before the failure, also in memory: exc.results
+                rows = getattr(exc, "rows_written", 0) or 0
+                exc.results = Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats)
+                raise
+            return Results(t0 + h * np.arange(n + 1), rec, data, stats)
         finally:
             if writer is not None:
                 try:
@@ -710,12 +716,13 @@ class _Plan:
             flush()
         except BaseException as exc:
             # rows recorded before the failing step are valid: keep them (data and file)
-            rows = rows[: max(0, len(rows))]
             try:
                 flush()
             finally:
-                if isinstance(exc, RunError):
+                try:
                     exc.rows_written = flushed
+                except AttributeError:
+                    pass
             raise
         wall = _time.perf_counter() - wall0
         stats = {"wall_s": wall, "us_per_step": 1e6 * wall / n}
