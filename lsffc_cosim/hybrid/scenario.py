@@ -67,7 +67,8 @@ class HybridRun:
     ag: np.ndarray
     x_ref: np.ndarray                    # (n_dof, N) reference structure
     stable: bool
-    J: dict | None = None
+    J: dict | None = None                # benchmark definition: x_m is the measured (noisy, A/D) signal
+    J_actuator: dict | None = None       # the same criteria on the actuator's true displacement
     signals: dict = field(default_factory=dict)   # x_m, x_t, x_num (n_dof, N), u, x_act, f_e
     wall_s: float = 0.0
     us_per_step: float = 0.0
@@ -75,24 +76,23 @@ class HybridRun:
 
 
 def _controller(setup: HybridSetup):
-    """(slave or None, target input name, measured input name or None)."""
+    """(slaves, internal connections, target inputs, measured inputs, command output) of the controller."""
     c = setup.controller
     dt = setup.dt
     if isinstance(c, str) and c in CONTROLLERS:
         if c == "none":
-            return None, None, None
+            return {}, [], [], [], None
         if c == "sample":
             from ..control.benchmark import PILeadController
-            return PILeadController("ctrl", parameters={"dt": dt}), "x_t", "x_m"
+            return {"ctrl": PILeadController("ctrl", parameters={"dt": dt})}, [], ["ctrl.x_t"], ["ctrl.x_m"], "ctrl.u"
         if c == "poly":
             from ..control.benchmark import PolyExtrapolation
-            return PolyExtrapolation("ctrl", parameters={"order": setup.poly_order, "tau": setup.poly_tau,
-                                                         "dt": dt}), "x_t", None
-        from .feedforward import feedforward_slave
+            s = PolyExtrapolation("ctrl", parameters={"order": setup.poly_order, "tau": setup.poly_tau, "dt": dt})
+            return {"ctrl": s}, [], ["ctrl.x_t"], [], "ctrl.u"
+        from .feedforward import controller_components
         if setup.feedforward is None:
             raise InputError(f"controller {c!r} needs a trained feed-forward model (setup.feedforward)")
-        s = feedforward_slave(setup.feedforward, dt, feedback=(c == "lssvm+fb"), kp=setup.fb_kp, ki=setup.fb_ki)
-        return s, ("x_t" if "x_t" in s.inputs else "x_des"), ("x_m" if "x_m" in s.inputs else None)
+        return controller_components(setup.feedforward, dt, c == "lssvm+fb", setup.fb_kp, setup.fb_ki)
     if isinstance(c, (str, Path)) and str(c).lower().endswith(".fmu"):
         from ..cosim.fmu_slave import FMUSlave
         s = FMUSlave(c, "ctrl")
@@ -112,7 +112,7 @@ def _controller(setup: HybridSetup):
     if target is None or "u" not in s.outputs:
         raise InputError(f"controller {c!r} needs an input named one of {', '.join(TARGET_INPUTS)} and an output 'u'"
                          f" (has inputs {list(s.inputs)}, outputs {list(s.outputs)})")
-    return s, target, ("x_m" if "x_m" in s.inputs else None)
+    return {"ctrl": s}, [], [f"ctrl.{target}"], (["ctrl.x_m"] if "x_m" in s.inputs else []), "ctrl.u"
 
 
 def build(setup: HybridSetup, plant=None):
@@ -132,17 +132,12 @@ def build(setup: HybridSetup, plant=None):
     fmu = plant if plant is not None else plant_fmu()
     params = {"inner_loop": True, **plant_parameters(setup.perturbation)}
     plant_slave = FMUSlave(fmu, "plant", parameters=params)
-    ctrl, target, measured = _controller(setup)
-    slaves = {"structure": structure, "daq": daq}
+    ctrl_slaves, ctrl_conns, targets, measured, command = _controller(setup)
+    slaves = {"structure": structure, "daq": daq, **ctrl_slaves}
     conns = [("structure.x_t", "daq.x_t"), ("plant.x", "daq.x"), ("plant.force", "daq.force"),
-             ("daq.f_e", "structure.f_e"), ("dac.out", "plant.x_ref")]
-    if ctrl is None:
-        conns.append(("daq.x_t_q", "dac.in"))
-    else:
-        slaves["ctrl"] = ctrl
-        conns += [("daq.x_t_q", f"ctrl.{target}"), ("ctrl.u", "dac.in")]
-        if measured:
-            conns.append(("daq.x_m", f"ctrl.{measured}"))
+             ("daq.f_e", "structure.f_e"), ("dac.out", "plant.x_ref"), *ctrl_conns,
+             ("daq.x_t_q" if command is None else command, "dac.in")]
+    conns += [("daq.x_t_q", t) for t in targets] + [("daq.x_m", m) for m in measured]
     slaves["dac"] = dac
     slaves["plant"] = plant_slave
     n = part.n_dof
@@ -181,4 +176,5 @@ def simulate(setup: HybridSetup, plant=None, progress=None) -> HybridRun:
     run.signals = sig
     run.stable = True
     run.J = evaluate(sig["x_m"], sig["x_t"], x_ref, sig["x_num"], setup.dt)
+    run.J_actuator = evaluate(sig["x_act"], sig["x_t"], x_ref, sig["x_num"], setup.dt)
     return run

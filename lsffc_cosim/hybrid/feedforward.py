@@ -1,0 +1,157 @@
+"""LS-SVM feed-forward for the hybrid loop: training on the rig, and the controller slaves.
+
+Training (`train_feedforward`): the rig (benchmark2020 FMU behind the D/A and the sensors, through the master) is
+driven open loop with a training excitation - band-limited noise or a chirp, never the test record - and the
+inverse model (`lsffc_cosim.learning.inverse.InverseHysteresisModel`) is fitted from the measured displacement
+x_m to the command u. Both are passed through the same zero-phase low-pass first (4th-order Butterworth,
+``prefilter_hz``): it removes the sensor noise from the regressors (errors in variables would otherwise bias the
+fit towards zero lead) and, applied to both sides, leaves the linear relation x -> u unchanged in the band.
+
+The default model is linear-kernel LS-SVM (primal) on [x, filtered xdot, 40 lags of x]: the benchmark plant is
+linear, so hysteresis features (stop operators) add nothing there; ``model_params`` overrides any of it (e.g. an
+RBF kernel with stop operators for a nonlinear rig). Trained models are cached by content in ``cache_dir()``.
+
+Controllers: `FeedForwardController` (control.feedforward) alone, or plus `FeedbackCorrection`:
+u = u_ff + kp e + ki int(e), e = x_t - x_m (PI by Tustin).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cosim.slave import Slave
+from ..errors import InputError
+from ..paths import cache_dir
+from .excitation import band_limited_noise, chirp
+from .physical import convert_array
+
+DEFAULT_MODEL = {"n_operators": 0, "kernel": "linear", "derivative": "filtered", "derivative_cutoff_hz": 15.0,
+                 "lags": 40, "tune": True, "clip_output": False, "random_state": 0}
+EXCITATIONS = ("bln", "chirp")
+
+
+def training_signal(kind: str = "bln", rms: float = 3e-3, band=(0.1, 20.0), duration: float = 60.0,
+                    fs: float = 4096.0, seed: int = 1) -> np.ndarray:
+    """Command for the training run (m): band-limited noise (``rms``) or a linear chirp (amplitude rms*sqrt 2)."""
+    if kind == "bln":
+        u = band_limited_noise(rms, band[0], band[1], duration, fs, seed=seed, ramp=1.0)
+    elif kind == "chirp":
+        u = chirp(rms * np.sqrt(2), band[0], band[1], duration, fs, ramp=1.0)
+    else:
+        raise InputError(f"training excitation must be one of {', '.join(EXCITATIONS)}, got {kind!r}")
+    return convert_array(u)
+
+
+def rig_response(u: np.ndarray, fs: float = 4096.0, seed: int = 0, perturbation=None, noise: bool = True,
+                 plant=None) -> np.ndarray:
+    """Measured displacement x_m of the rig driven open loop by the command ``u`` (through the master)."""
+    from ..cosim.fmu_slave import FMUSlave
+    from ..cosim.master import Master
+    from .physical import Converter, Sensors
+    from .rig import plant_fmu, plant_parameters
+
+    fmu = plant if plant is not None else plant_fmu()
+    daq = Sensors("daq", parameters={"seed": int(seed), **({} if noise else {"x_noise_std": 0.0,
+                                                                           "f_noise_std": 0.0})})
+    slaves = {"dac": Converter("dac"), "plant": FMUSlave(fmu, "plant", parameters={
+        "inner_loop": True, **plant_parameters(perturbation)}), "daq": daq}
+    conns = [("dac.out", "plant.x_ref"), ("plant.x", "daq.x"), ("plant.force", "daq.force")]
+    m = Master(slaves, conns, step=1.0 / fs)
+    res = m.run((u.size - 1) / fs, inputs={"dac.in": u}, record=["daq.x_m"])
+    return res["daq.x_m"]
+
+
+def _zero_phase(x, fs, fc):
+    import scipy.signal
+
+    sos = scipy.signal.butter(4, fc, fs=fs, output="sos")
+    return scipy.signal.sosfiltfilt(sos, x)
+
+
+def train_feedforward(excitation: str = "bln", rms: float = 3e-3, band=(0.1, 20.0), duration: float = 60.0,
+                      fs: float = 4096.0, seed: int = 1, prefilter_hz: float = 50.0, model_params: dict | None = None,
+                      perturbation=None, plant=None, cache: bool = True, progress: bool = False):
+    """Fit the inverse model on the rig's response to a training excitation; returns the fitted model."""
+    from ..learning.inverse import InverseHysteresisModel
+    from ..progress import log
+
+    params = {**DEFAULT_MODEL, **(model_params or {})}
+    key = {"excitation": excitation, "rms": rms, "band": list(band), "duration": duration, "fs": fs,
+           "seed": seed, "prefilter_hz": prefilter_hz, "params": params, "perturbation": perturbation,
+           "version": 1}
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    path = cache_dir() / "hybrid" / f"feedforward-{digest}.json"
+    if cache and plant is None and path.is_file():
+        try:
+            return InverseHysteresisModel.load(path)
+        except (ValueError, OSError, KeyError):
+            pass  # a stale or damaged cache entry: retrain
+    u = training_signal(excitation, rms, band, duration, fs, seed)
+    log(f"[hybrid] training the feed-forward model: {excitation} {band[0]:g}-{band[1]:g} Hz, {duration:g} s "
+        "on the rig", progress)
+    x_m = rig_response(u, fs, seed=seed + 1000, perturbation=perturbation, plant=plant)
+    xf, uf = _zero_phase(x_m, fs, prefilter_hz), _zero_phase(u, fs, prefilter_hz)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+        model = InverseHysteresisModel(**params).fit(xf, uf, 1.0 / fs)
+    if cache and plant is None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model.save(path)
+    return model
+
+
+class FeedbackCorrection(Slave):
+    """u = u_ff + PI(x_t - x_m) with PI(s) = kp + ki/s (Tustin at ``dt``); inputs x_t, x_m, u_ff; output u."""
+
+    inputs = {"x_t": 0.0, "x_m": 0.0, "u_ff": 0.0}
+    outputs = {"u": 0.0}
+    parameters = {"kp": 0.5, "ki": 20.0, "dt": 1.0 / 4096.0}
+    feedthrough = {"u": {"x_t", "x_m", "u_ff"}}
+
+    def _setup(self, t0):
+        from ..control.benchmark import tustin_first_order
+
+        v = self.values
+        self._c = tustin_first_order(v["kp"], v["ki"], 1.0, 0.0, v["dt"])
+        self._e_prev = self._y_prev = self._e = self._y = 0.0
+
+    def _outputs(self):
+        v = self.values
+        c0, c1, d1 = self._c
+        e = v["x_t"] - v["x_m"]
+        y = c0 * e + c1 * self._e_prev - d1 * self._y_prev
+        self._e, self._y = e, y
+        v["u"] = v["u_ff"] + y
+
+    def _do_step(self, t, h):
+        self._e_prev, self._y_prev = self._e, self._y
+
+    def _get_internal(self):
+        return (self._e_prev, self._y_prev, self._e, self._y)
+
+    def _set_internal(self, internal):
+        self._e_prev, self._y_prev, self._e, self._y = internal
+
+
+def load_feedforward(model: Any):
+    """A fitted model, or a model file path (checked)."""
+    if isinstance(model, (str, Path)):
+        from ..control.feedforward import check_model_file
+        return check_model_file(model)
+    return model
+
+
+def controller_components(model: Any, dt: float, feedback: bool, kp: float, ki: float):
+    """(slaves, connections, target inputs, measured inputs, command output) of lssvm / lssvm+fb."""
+    from ..control.feedforward import FeedForwardController
+
+    ff = FeedForwardController(load_feedforward(model), "ff")
+    if not feedback:
+        return {"ff": ff}, [], ["ff.x_des"], [], "ff.u"
+    fb = FeedbackCorrection("fb", parameters={"kp": kp, "ki": ki, "dt": dt})
+    return {"ff": ff, "fb": fb}, [("ff.u", "fb.u_ff")], ["ff.x_des", "fb.x_t"], ["fb.x_m"], "fb.u"
