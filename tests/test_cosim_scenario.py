@@ -207,3 +207,11 @@ def test_exported_ssp_runs_in_libcosim_like_our_jacobi(tmp_path, fmu_dir):
     assert np.max(np.abs(theirs[:, 0] - ours["plant.y0"][1:])) <= 1e-12
     assert np.max(np.abs(theirs[:, 1] - ours["ctrl.y0"][1:])) <= 1e-12
     assert np.ptp(theirs[:, 1]) > 0.1
+
+
+def test_run_with_fastpath_gives_the_same_file(tmp_path, fmu_dir):
+    scn = write(tmp_path, fmu_dir, BASE.format(algorithm="gauss-seidel", inputs=SINE))
+    assert main(["run", str(scn), "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    assert main(["run", str(scn), "--out", str(tmp_path / "b"), "--quiet", "--fastpath"]) == 0
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["fastpath"] is True

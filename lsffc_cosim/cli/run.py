@@ -2,9 +2,41 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
+
+
+EXAMPLE = """scenario example (pidf.toml):
+  [simulation]
+  step = 0.001
+  stop = 2.0
+  algorithm = "gauss-seidel"          # or "jacobi"
+
+  [components.plant]
+  actuator = "sharghi2020"            # or: fmu = "plant.fmu" (relative to the file)
+  parameters = { inner_loop = false }
+
+  [components.ctrl]
+  slave = "pidf"                      # built-in slaves: pidf, lssvm-feedforward, pi-lead, ...
+  parameters = { kp = 40.0, ki = 400.0 }
+
+  [[connections]]
+  from = "plant.x"
+  to = "ctrl.x"
+
+  [[connections]]
+  from = "ctrl.u"
+  to = "plant.u_valve"
+
+  [inputs."ctrl.x_ref"]
+  signal = "sine"                     # or: file = "x_ref.csv" (time, value; held)
+  amplitude = 0.01
+  frequency = 2.0
+
+  [record]
+  variables = ["plant.x", "ctrl.u"]
+
+then:  lsffc-cosim run pidf.toml --out out/pidf --plot
+"""
 
 
 def register(subparsers) -> None:
@@ -14,7 +46,7 @@ def register(subparsers) -> None:
                     "rows computed before a component failure or Ctrl-C stay on disk), DIR/summary.json, and with "
                     "--plot DIR/results.png. Exit 0 ok, 1 the run failed, 2 bad scenario.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="example:\n  lsffc-cosim run examples/pidf_step.toml --out out/pidf --plot")
+        epilog=EXAMPLE)
     p.add_argument("scenario", type=Path, help="scenario file: .toml or .ssp")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--plot", action="store_true", help="also write DIR/results.png (recorded variables vs time)")

@@ -51,7 +51,7 @@ from __future__ import annotations
 import math
 import time as _time
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
