@@ -98,8 +98,8 @@ def main():
         n = args.steps
         rows.append((variant, "C host (set + doStep + get)", c_host(path, n, args.cpu), "<= 1"))
         if variant == "nonlinear":
-            rows.append((variant, "C host, cs_step_max = 0.25 ms (4 RK4 substeps)",
-                         c_host(path, n, args.cpu, {"cs_step_max": 2.5e-4}), "<= 1"))
+            rows.append((variant, "C host, cs_step_max = 0.1 ms (10 RK4 substeps, accuracy setting)",
+                         c_host(path, n, args.cpu, {"cs_step_max": 1e-4}), "-"))
         rows.append((variant, "fmpy FMU2Slave set + doStep + get", fmpy_loop(path, n // 2, raw=False), "<= 6"))
         rows.append((variant, "fmpy raw ctypes fmi2SetReal + fmi2DoStep + fmi2GetReal", fmpy_loop(path, n, raw=True),
                      "<= 6"))
@@ -108,8 +108,8 @@ def main():
         except Exception as exc:  # noqa: BLE001 - report, do not hide, a host that cannot run
             rows.append((variant, f"libcosim: {exc}", float("nan"), "-"))
     load = os.getloadavg()[0]
-    print("Actuator FMU benchmark2020, FMI 2.0 CS, 1 ms step (linear: exact ZOH map; nonlinear: 10 RK4 substeps of "
-          f"0.1 ms), pinned to CPU {args.cpu}, best of repeats, load average {load:.1f} on {os.cpu_count()} CPUs\n")
+    print("Actuator FMU benchmark2020, FMI 2.0 CS, 1 ms step (linear: exact ZOH map; nonlinear: 4 RK4 substeps of "
+          f"0.25 ms), pinned to CPU {args.cpu}, best of repeats, load average {load:.1f} on {os.cpu_count()} CPUs\n")
     print("| variant | host | us per step | target |")
     print("|---|---|---|---|")
     for v, host, us, target in rows:

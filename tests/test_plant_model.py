@@ -162,3 +162,14 @@ def test_hifij_inner_loop_is_the_quiri_p_controller():
     assert B[1, 0] == pytest.approx(p["valve_wn"] ** 2 * p["K_v"] * 4.0 * 10 / 0.15, rel=1e-12)
     assert A[1, 2] == pytest.approx(-B[1, 0], rel=1e-12)  # the feedback is the same scale
     assert p["k"] == 0.0 and p["x_max"] == 0.15 and p["inner_loop"] == 1.0
+
+
+def test_nonlinear_rk4_accuracy_as_documented():
+    """Default substeps (0.25 ms) against a 10 us-substep run of the same FMU, benchmark2020 at 5 Hz, 5 mm."""
+    fmu = build_actuator_fmu("benchmark2020", variant="nonlinear")
+    t = np.arange(1500) * 1e-3
+    u = {"x_ref": 0.005 * np.sin(2 * np.pi * 5 * t)}
+    ref = run_fmu(fmu, u, ["x", "force"], h=1e-3, parameters={"cs_step_max": 1e-5}).y
+    got = run_fmu(fmu, u, ["x", "force"], h=1e-3).y
+    err = np.max(np.abs(got - ref), axis=0) / np.max(np.abs(ref), axis=0)
+    assert err[0] < 1e-6 and err[1] < 2e-6, err

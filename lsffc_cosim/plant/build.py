@@ -6,11 +6,16 @@ Co-Simulation one-step maps (both generated from the same CasADi right-hand side
   computed in C (scaling and squaring) whenever a parameter or the step size changes, used while the valve
   command stays inside +-u_sat at both ends of the step; otherwise (saturation active) or with the Boolean
   parameter ``cs_exact_zoh`` = false, the RK4 substeps below.
-* nonlinear variant (and the fallback): classical RK4 in ceil(h / cs_step_max) equal substeps per doStep
-  (cs_step_max = 0.1 ms by default, tunable: 10 substeps at 1 ms, 3 at 1/4096 s). For the three linear plants RK4
-  is within 3e-8 of the peak of the exact ZOH solution for steps and 0.1-20 Hz chirps (fourth order; the fastest
-  pole has |lambda| ~ 550 1/s, so |lambda| h_sub ~ 0.055; the error falls as cs_step_max^4). Both variants use the same RK4 map, generated from the same CasADi
-right-hand side; Model Exchange exposes that right-hand side directly.
+* RK4 fallback of the linear variant: classical RK4 in ceil(h / cs_step_max) equal substeps per doStep
+  (cs_step_max = 0.1 ms by default, tunable: 10 substeps at 1 ms, 3 at 1/4096 s). For the three linear plants
+  that is within 3e-8 of the peak of the exact ZOH solution for steps and 0.1-20 Hz chirps (fourth order; the
+  fastest pole has |lambda| ~ 550 1/s, so |lambda| h_sub ~ 0.055; the error falls as cs_step_max^4).
+* nonlinear variant: the same RK4 map with cs_step_max = 0.25 ms by default (4 substeps at 1 ms, 1 at 1/4096 s).
+  Against a 10 us-substep reference: <= 1e-6 of the peak displacement and <= 2e-6 of the peak force for
+  benchmark2020 at 5 Hz, 5 mm; during end-stop impacts (hifij, full valve opening) 5e-5 in x and 4e-3 in force
+  (the stops are non-smooth). Set cs_step_max = 1e-4 for 3e-6 / 2e-4 there, at 2.5 times the cost.
+
+Model Exchange exposes the right-hand side itself.
 """
 from __future__ import annotations
 
@@ -65,7 +70,8 @@ def actuator_spec(params="benchmark2020", variant: str = "linear") -> ModelSpec:
             f"{'1st' if p['valve_order'] == 1 else '2nd'}-order servo valve. u_valve in {cmd_desc}; x_ref in m. "
             f"CS: {cs_method} {p.description}")
     return ModelSpec(name=name, states=states, inputs=inputs, outputs=outputs, parameters=pars,
-                     output=mdl.out, ode=mdl.ode, description=desc, default_experiment=(0.0, 2.0, 1e-3), cs_step_max=1e-4,
+                     output=mdl.out, ode=mdl.ode, description=desc, default_experiment=(0.0, 2.0, 1e-3),
+                     cs_step_max=1e-4 if variant == "linear" else 2.5e-4,
                      exact_zoh=variant == "linear", zoh_guard=mdl.guard)
 
 

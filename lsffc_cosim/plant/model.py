@@ -95,7 +95,8 @@ def actuator_model(params="benchmark2020", variant: str = "linear") -> ActuatorM
         opening = _sat(spool, 1.0)
         drop = 1 - ca.sign(spool) * p_load / P["p_s"]
         q_load = P["k_q"] * opening * ca.sign(drop) * ca.sqrt(ca.fabs(drop)) - P["k_c"] * p_load
-        f_mech += P["F_c"] * ca.tanh(xdot / P["v_s"])
+        z = xdot / P["v_s"]
+        f_mech += P["F_c"] * z / ca.sqrt(1 + z * z)  # smooth sign (algebraic sigmoid: cheaper than tanh)
         over = ca.fmax(x - P["x_max"], 0) + ca.fmin(x + P["x_max"], 0)
         f_mech += ca.if_else(over != 0, P["k_stop"] * over + P["c_stop"] * xdot, 0)
     d_p = 4 * P["beta_e"] / P["V_t"] * (q_load - P["A"] * xdot - P["C_l"] * p_load)
