@@ -86,21 +86,22 @@ def actuator_model(params="benchmark2020", variant: str = "linear") -> ActuatorM
         wn, zeta = P["valve_wn"], P["valve_zeta"]
         d_valve = [S["spool_rate"], wn**2 * (target - spool) - 2 * zeta * wn * S["spool_rate"]]
     else:
-        d_valve = [(target - spool) / P["valve_tau"]]
+        d_valve = [(target - spool) * (1 / P["valve_tau"])]
 
     f_mech = P["c"] * xdot + P["k"] * x
     if variant == "linear":
         q_load = P["k_q"] * spool - P["k_c"] * p_load
     else:
         opening = _sat(spool, 1.0)
-        drop = 1 - ca.sign(spool) * p_load / P["p_s"]
+        drop = 1 - ca.sign(spool) * p_load * (1 / P["p_s"])
         q_load = P["k_q"] * opening * ca.sign(drop) * ca.sqrt(ca.fabs(drop)) - P["k_c"] * p_load
-        z = xdot / P["v_s"]
+        z = xdot * (1 / P["v_s"])
         f_mech += P["F_c"] * z / ca.sqrt(1 + z * z)  # smooth sign (algebraic sigmoid: cheaper than tanh)
         over = ca.fmax(x - P["x_max"], 0) + ca.fmin(x + P["x_max"], 0)
         f_mech += ca.if_else(over != 0, P["k_stop"] * over + P["c_stop"] * xdot, 0)
     d_p = 4 * P["beta_e"] / P["V_t"] * (q_load - P["A"] * xdot - P["C_l"] * p_load)
-    d_x = [xdot, (P["A"] * p_load - f_mech) / P["m"]]
+    # reciprocals of parameters are hoisted out of the RK4 stages by CSE (a multiply instead of a divide)
+    d_x = [xdot, (P["A"] * p_load - f_mech) * (1 / P["m"])]
 
     xs = ca.vertcat(*[S[n] for n in names])
     us = ca.vertcat(x_ref, u_valve)
