@@ -1,0 +1,64 @@
+"""`lsffc-cosim hybrid`: virtual real-time hybrid simulation on the vRTHS benchmark.
+
+The numerical substructure (a 3-DOF building, Case 1 or 2 or your JSON with M, K, C) is co-simulated with the
+benchmark2020 actuator + specimen FMU behind the benchmark's sensors, converters and one-sample force delay, at
+4096 Hz, under a ground motion; the chosen controller closes the loop. Writes DIR/summary.json
+({"J": {"J1": ms, "J2": %, ..., "J9": %}, "stable_fraction": ..., "trials": [...]}), DIR/report.md with tracking,
+floor and error plots, and with --trials N the J statistics over N perturbed plants (benchmark sigmas).
+
+Controllers: none (unstable, as in the benchmark), sample (the benchmark's PI + phase lead), poly (3rd-order
+polynomial extrapolation, tau = 24 ms), lssvm (LS-SVM feed-forward trained on the rig's response to band-limited
+noise), lssvm+fb (the same plus a PI feedback correction), or FILE.fmu / module:Class with input x_t (or x_des)
+[and x_m] and output u.
+"""
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("hybrid", help="virtual hybrid simulation on the vRTHS benchmark (J1-J9, robustness)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--structure", default="case1", metavar="case1|case2|FILE",
+                   help="building: a benchmark case or a JSON file with M, K, C in SI units (default case1)")
+    p.add_argument("--record", default="elcentro", metavar="elcentro|kobe|FILE",
+                   help="ground motion: shipped record or a .csv (time s, accel m/s^2), PEER .AT2 or benchmark .mat "
+                        "file (default elcentro)")
+    p.add_argument("--scale", type=float, default=0.4, help="ground-motion scale factor (default 0.4)")
+    p.add_argument("--controller", default="lssvm", metavar="none|sample|poly|lssvm|lssvm+fb|FILE",
+                   help="tracking controller (default lssvm)")
+    p.add_argument("--trials", type=int, default=0, help="number of perturbed-plant trials (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and of the trials (default 0)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler address for the trials (default: local processes)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: CPU count)")
+    p.add_argument("--duration", type=float, default=None, help="simulate only the first S seconds of the record")
+    p.add_argument("--integrator", default="exact", choices=["exact", "newmark", "cr", "alpha-os"],
+                   help="numerical-substructure integrator (default exact: ZOH state space)")
+    p.add_argument("--no-noise", action="store_true", help="switch the sensor noise off")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_run)
+
+
+def _run(args) -> int:
+    from ..errors import InputError
+    from ..hybrid.run import run_hybrid
+
+    if args.trials < 0:
+        raise InputError(f"--trials must be >= 0, got {args.trials}")
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(f"--duration must be > 0, got {args.duration}")
+    s = run_hybrid(structure=args.structure, record=args.record, scale=args.scale, controller=args.controller,
+                   trials=args.trials, seed=args.seed, scheduler=args.scheduler, out_dir=args.out,
+                   progress=not args.quiet, duration=args.duration, integrator=args.integrator,
+                   noise=not args.no_noise, workers=args.workers)
+    J = s["J"]
+    if J:
+        print("J: " + ", ".join(f"{k}={v:.3g}" for k, v in J.items()) + "  (J1 ms, J2-J9 %)")
+    else:
+        print(f"unstable: {s.get('message', '')}")
+    if args.trials:
+        print(f"stable fraction: {s['stable_fraction']:.3f} over {args.trials} trials")
+    print(f"summary: {args.out}/summary.json  report: {args.out}/report.md")
+    return 0 if s["stable"] else 1

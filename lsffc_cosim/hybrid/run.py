@@ -1,0 +1,161 @@
+"""`run_hybrid`: one nominal hybrid simulation (+ optional robustness trials) with its report and summary.json.
+
+Output folder: ``summary.json`` (``{"J": {"J1": ms, "J2": %, ..., "J9": %}, "stable_fraction": ...,
+"trials": [...], ...}``), ``report.md`` with ``tracking.png``, ``floors.png``, ``errors.png``, ``nominal.npz``
+(time series of the nominal run), ``trials.jsonl`` (one line per trial as it finishes) and ``trials.csv``.
+Files are written atomically (temporary file, then rename); the summary is rewritten as trials arrive.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..progress import Progress, log
+from .robustness import aggregate, run_trials
+from .scenario import CONTROLLERS, HybridSetup, simulate
+
+
+def _atomic_json(path: Path, data) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_jsonable))
+    os.replace(tmp, path)
+
+
+def _jsonable(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _clean(J):
+    return None if J is None else {k: (None if not np.isfinite(v) else float(v)) for k, v in J.items()}
+
+
+def _name(x):
+    return str(x) if isinstance(x, (str, Path)) else type(x).__name__
+
+
+def validate(setup: HybridSetup) -> None:
+    """Check the user's choices (files, names, numbers) before anything long runs."""
+    from .excitation import load_record
+    from .integrators import INTEGRATORS
+    from .model import load_structure
+
+    load_structure(setup.structure)
+    gm = load_record(setup.record, setup.scale)
+    if setup.duration is not None and not setup.duration > 0:
+        raise InputError(f"duration must be > 0 s, got {setup.duration}")
+    if setup.integrator not in INTEGRATORS:
+        raise InputError(f"unknown integrator {setup.integrator!r}; choose one of {', '.join(INTEGRATORS)}")
+    c = setup.controller
+    if isinstance(c, str) and c not in CONTROLLERS and not c.lower().endswith(".fmu") and ":" not in c:
+        raise InputError(f"unknown controller {c!r}: use one of {', '.join(CONTROLLERS)}, a .fmu file or "
+                         "'module:Class'")
+    if isinstance(c, str) and c.lower().endswith(".fmu") and not Path(c).is_file():
+        raise FileNotFoundError(f"controller FMU {c} not found")
+    if gm.pga == 0:
+        raise InputError(f"record {gm.name!r} is all zeros")
+
+
+def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm", trials=0, seed=0,
+               scheduler=None, out_dir="hybrid-out", progress=True, duration=None, integrator="exact",
+               noise=True, workers=None, feedforward=None, **setup_options) -> dict:
+    """Run the nominal hybrid simulation and ``trials`` perturbed ones; write the report; return the summary.
+
+    ``feedforward``: a fitted model or model file for ``lssvm``/``lssvm+fb`` (default: trained here on the
+    nominal rig's response to band-limited noise, cached). ``setup_options``: further `HybridSetup` fields.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a directory")
+    if not isinstance(trials, int) or trials < 0:
+        raise InputError(f"trials must be an integer >= 0, got {trials!r}")
+    try:
+        scale = float(scale)
+    except (TypeError, ValueError):
+        raise InputError(f"scale must be a number, got {scale!r}") from None
+    setup = HybridSetup(structure=structure, record=record, scale=scale, controller=controller, duration=duration,
+                        integrator=integrator, noise=noise, seed=int(seed), **setup_options)
+    validate(setup)
+    t_start = time.perf_counter()
+    ff_path = None
+    if isinstance(controller, str) and controller.startswith("lssvm"):
+        from .feedforward import train_feedforward
+
+        model = feedforward if feedforward is not None else train_feedforward(progress=progress)
+        if isinstance(model, (str, Path)):
+            ff_path = str(model)
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+            ff_path = str(out / "feedforward_model.json")
+            model.save(ff_path)
+        setup = replace(setup, feedforward=ff_path)
+    out.mkdir(parents=True, exist_ok=True)
+
+    log(f"[hybrid] nominal run: {_name(structure)}, {_name(record)} x {scale:g}, controller {_name(controller)}",
+        progress)
+    from .scenario import build  # validate inputs (files, names) before the long part
+    n_samples = build(setup)[5].size
+    bar = Progress((n_samples - 1) * setup.dt, "[hybrid] nominal", enabled=progress)
+    run = simulate(setup, progress=bar)
+    bar.close("unstable" if not run.stable else "")
+    sim_s = (n_samples - 1) * setup.dt
+    noise_floor = float(100 * 1.6e-5 / np.std(run.signals["x_t"])) if run.stable and noise else 0.0
+    summary = {
+        "J": _clean(run.J), "stable_fraction": None, "trials": [],
+        "J_actuator": _clean(run.J_actuator), "stable": run.stable, "message": run.message,
+        "noise_floor_J2_pct": noise_floor,
+        "setup": {"structure": _name(structure), "record": _name(record), "scale": scale,
+                  "controller": _name(controller), "fs": setup.fs, "duration_s": sim_s, "integrator": integrator,
+                  "noise": noise, "seed": int(seed), "trials": trials, "scheduler": scheduler,
+                  "feedforward_model": ff_path},
+        "timing": {"wall_s": round(run.wall_s, 3), "us_per_step": round(run.us_per_step, 2),
+                   "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},
+    }
+    if run.stable:
+        tmp = out / "nominal.npz.tmp.npz"
+        np.savez(tmp, time=run.time, ag=run.ag, x_ref=run.x_ref, **run.signals)
+        os.replace(tmp, out / "nominal.npz")
+    summary["stable_fraction"] = 1.0 if run.stable else 0.0
+    _atomic_json(out / "summary.json", summary)
+
+    results: list[dict] = []
+    if trials:
+        log(f"[hybrid] {trials} perturbed trials ({'dask ' + scheduler if scheduler else 'local processes'})",
+            progress)
+        tbar = Progress(trials, "[hybrid] trials", enabled=progress)
+        jl = out / "trials.jsonl"
+        jl.write_text("")
+        with jl.open("a") as fh:
+            def on_result(r):
+                r = {**r, "J": _clean(r.get("J")), "J_actuator": _clean(r.get("J_actuator"))}
+                results.append(r)
+                fh.write(json.dumps(r, default=_jsonable) + "\n")
+                fh.flush()
+                agg = aggregate(results)
+                summary["trials"] = sorted(results, key=lambda x: x["index"])
+                summary["stable_fraction"] = agg["stable_fraction"]
+                summary["robustness"] = agg
+                _atomic_json(out / "summary.json", summary)
+                tbar.update(len(results), f"stable {agg['n_stable']}/{len(results)}")
+
+            run_trials(setup, trials, seed=int(seed), scheduler=scheduler, workers=workers, on_result=on_result)
+        tbar.close()
+    summary["trials"] = sorted(results, key=lambda x: x["index"])
+    summary["timing"]["total_s"] = round(time.perf_counter() - t_start, 2)
+    from .report import write_report
+
+    write_report(summary, run, out, summary["trials"])
+    _atomic_json(out / "summary.json", summary)
+    return summary
+
+
+__all__ = ["run_hybrid", "CONTROLLERS"]
