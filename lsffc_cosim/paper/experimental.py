@@ -384,7 +384,22 @@ def _sensitivity(model_info, rows) -> dict:
                 "predict_us_per_sample": by[m]["predict_us_per_sample"],
                 "ne_data9_pct": ne(m, 9), "ne_data14_pct": ne(m, 14), "mean_ne_pct": by[m]["mean_ne_pct"]}
                for m in (5, 6, 2, 7) if m in by]
-    return {"kernel": kernel, "neurons": neurons}
+    findings = []
+    if len(kernel) == 2:
+        lin, rbf = kernel
+        fits_better = (rbf["ne_trained_pct"][0] or 0) + (rbf["ne_trained_pct"][1] or 0) < \
+            (lin["ne_trained_pct"][0] or 0) + (lin["ne_trained_pct"][1] or 0)
+        worse_other = (rbf["ne_data10_pct"] or 0) > (lin["ne_data10_pct"] or 0)
+        findings.append(f"kernel: RBF fits its training data {'better' if fits_better else 'worse'} than linear "
+                        f"(paper: better) and predicts Data #10 {'worse' if worse_other else 'better'} "
+                        f"(paper: worse)")
+    if len(neurons) == 4:
+        means = [n["mean_ne_pct"] for n in neurons]
+        fits = [n["fit_s"] for n in neurons]
+        findings.append("neurons 10/50/100/150: mean NE " + "/".join(f"{m:.2f}" for m in means) + " %, fit "
+                        + "/".join(f"{f:.2f}" for f in fits) + " s (paper: 10 overshoots, 50-100 best, more neurons "
+                        "cost more and add high-frequency error)")
+    return {"kernel": kernel, "neurons": neurons, "findings": findings}
 
 
 def _write_json(path: Path, obj) -> None:
@@ -479,8 +494,8 @@ def _write_tables(out: Path, summary: dict) -> None:
         for k in sens["kernel"]:
             md.append(f"| {k['model']} | {k['kernel']} | {_fmt(k['ne_trained_pct'][0])} | {_fmt(k['ne_trained_pct'][1])} | "
                       f"{_fmt(k['ne_data10_pct'])} | {_fmt(k['mean_ne_pct'])} | {_fmt(k['fit_s'])} | {_fmt(k['step_us'], 1)} |")
-        md += ["", "Paper: the RBF model fits its training data more closely but predicts other excitations worse; "
-                   "compare the columns above (ours may disagree).", ""]
+        md += ["", "Paper: the RBF model fits its training data more closely but predicts other excitations worse. "
+                   "Ours: " + "; ".join(f for f in sens["findings"] if f.startswith("kernel")) + ".", ""]
     if sens["neurons"]:
         md += ["## Neuron sensitivity (Models 5, 6, 2, 7: 10, 50, 100, 150 stop operators, Fig. 21)", "",
                "| Model | Neurons | NE Data #9 (%) | NE Data #14 (%) | Mean NE Data #9-14 (%) | Fit (s) | "
@@ -490,7 +505,8 @@ def _write_tables(out: Path, summary: dict) -> None:
                       f"{_fmt(k['mean_ne_pct'])} | {_fmt(k['fit_s'])} | {_fmt(k['predict_us_per_sample'], 3)} | "
                       f"{_fmt(k['step_us'], 1)} |")
         md += ["", "Paper: 10 neurons overshoot, 50 and 100 agree with the reference, more neurons add high-frequency "
-                   "error and cost; 100 chosen. Fit time includes the CSA + Nelder-Mead tuning.", ""]
+                   "error and cost; 100 chosen. Ours: " + "; ".join(f for f in sens["findings"] if f.startswith("neurons"))
+               + ". Fit time includes the CSA + Nelder-Mead tuning; step = one streaming prediction (Python).", ""]
     md += ["## Models", "", "| Model | Training data | Neurons | Kernel | gamma | sigma^2 | Solver | Training samples | "
            "Fit (s) |", "|---|---|---|---|---|---|---|---|---|"]
     for i in summary["models"]:
@@ -568,28 +584,36 @@ def _write_figures(out: Path, summary, records, predictions, progress) -> list[s
             ax.legend()
             done(fig, name)
 
-    def compare(ax, models, d, title):
+    def compare(axes, models, d, title):
+        ax, ax_ne = axes
         if d not in records:
             ax.set_visible(False)
+            ax_ne.set_visible(False)
             return
         r = records[d]
         k = _steady_slice(r)
+        peak = np.max(np.abs(r.v_cmd))
         ax.plot(r.t[k], r.v_cmd[k], "k", lw=2.0, label="reference (filtered log)")
         for m in models:
             if (m, d) in predictions:
-                ax.plot(r.t[k], predictions[(m, d)][k], lw=1.0, label=f"Model {m}")
-        ax.set(xlabel="time (s)", ylabel="input voltage (V)", title=title)
+                v = predictions[(m, d)]
+                spec = MODELS[m]
+                label = f"Model {m} ({spec.kernel}, {spec.n_neurons})"
+                ax.plot(r.t[k], v[k], lw=1.0, label=label)
+                ax_ne.plot(r.t[k], 100 * (r.v_cmd[k] - v[k]) / peak, lw=0.9, label=label)
+        ax.set(ylabel="input voltage (V)", title=title)
         ax.legend(fontsize=7)
+        ax_ne.set(xlabel="time (s)", ylabel="normalized error (%)")
 
     if any((m, d) in predictions for m in (2, 8) for d in (9, 10)):
-        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-        compare(axes[0], (2, 8), 9, "Fig. 20a: Model 2 (linear) vs 8 (RBF), trained Data #9")
-        compare(axes[1], (2, 8), 10, "Fig. 20b: tested with Data #10")
+        fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
+        compare(axes[:, 0], (2, 8), 9, "Fig. 20a: Model 2 (linear) vs 8 (RBF), trained Data #9")
+        compare(axes[:, 1], (2, 8), 10, "Fig. 20b: tested with Data #10")
         done(fig, "fig20_kernel.png")
     if any((m, d) in predictions for m in (5, 6, 2, 7) for d in (9, 14)):
-        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-        compare(axes[0], (5, 6, 2, 7), 9, "Fig. 21a: 10/50/100/150 neurons, Data #9")
-        compare(axes[1], (5, 6, 2, 7), 14, "Fig. 21b: Data #14")
+        fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
+        compare(axes[:, 0], (5, 6, 2, 7), 9, "Fig. 21a: 10/50/100/150 neurons, Data #9")
+        compare(axes[:, 1], (5, 6, 2, 7), 14, "Fig. 21b: Data #14")
         done(fig, "fig21_neurons.png")
 
     def model_figure(name, title, models):
