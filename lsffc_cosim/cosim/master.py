@@ -48,6 +48,7 @@ array and the writer.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time as _time
 from pathlib import Path
@@ -739,9 +740,7 @@ def _native_buffers(s: Slave, ins, outs):
         (lambda vals: s.set(ins, vals)), (lambda: s.get(outs)))
     ib = [float(s.inputs.get(v, 0.0)) for v in ins]
     ob = [0.0] * len(outs)
-
-    def push():
-        set_inputs(ib)
+    push = functools.partial(set_inputs, ib)  # C-level binding: one Python frame less per call
 
     def pull():
         ob[:] = get_outputs()

@@ -123,10 +123,24 @@ class Slave:
 
         values, refresh, pairs = self.values, self._outputs, inputs
 
-        def set_inputs(vals):
-            for n, v in zip(pairs, vals):
-                values[n] = v
-            refresh()
+        if len(inputs) == 1:
+            (a,) = inputs
+
+            def set_inputs(vals):
+                values[a] = vals[0]
+                refresh()
+        elif len(inputs) == 2:
+            a, b = inputs
+
+            def set_inputs(vals):
+                values[a] = vals[0]
+                values[b] = vals[1]
+                refresh()
+        else:
+            def set_inputs(vals):
+                for n, v in zip(pairs, vals):
+                    values[n] = v
+                refresh()
 
         if len(outputs) == 1:
             (only,) = outputs
