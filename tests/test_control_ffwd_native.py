@@ -20,13 +20,14 @@ def test_play_update_streams_the_stop_operator_bank_bit_for_bit():
     bank = StopOperatorBank(25).fit(x)
     r = bank.thresholds_
     xs, ps = ca.SX.sym("x"), ca.SX.sym("p", r.size)
-    f = ca.Function("f", [xs, ps], [native.play_update(xs, ps, ca.DM(r))])
+    p_next = native.play_update(xs, ps, ca.DM(r))
+    f = ca.Function("f", [xs, ps], [p_next, native.stop_from_play(xs, p_next, ca.DM(r))])
     p = np.zeros(r.size)
     bank.reset()
     worst = 0.0
     for xk in x:
-        p = np.asarray(f(xk, p)).ravel()
-        worst = max(worst, np.max(np.abs((xk - p) - bank.step(xk))))
+        p, s = (np.asarray(v).ravel() for v in f(xk, p))
+        worst = max(worst, np.max(np.abs(s - bank.step(xk))), np.max(np.abs(p - bank.get_state())))
     assert worst == 0.0
 
 

@@ -35,19 +35,36 @@ from ..errors import InputError
 
 
 # -- building blocks ----------------------------------------------------------------------------------------
+def fmax(a, b):
+    """Element-wise maximum as a select (``a > b ? a : b``). CasADi's own fmax becomes a call of libm's ``fmax``
+    in generated C (not inlined: NaN rules), which made a 100-operator stop bank ~10x slower."""
+    return ca.if_else(a > b, a, b)
+
+
+def fmin(a, b):
+    """Element-wise minimum as a select (``a < b ? a : b``); see `fmax`."""
+    return ca.if_else(a < b, a, b)
+
+
 def play_update(x, p_prev, r):
     """One step of a bank of play operators, ``p_k = min(max(p_{k-1}, x_k - r), x_k + r)`` (vectorized over r).
 
-    The stop outputs are ``x_k - p_k``; this is the exact float sequence of
+    The stop outputs are `stop_from_play` of it; together they are the exact float sequence of
     `lsffc_cosim.learning.hysteresis.StopOperatorBank.step` (whose streaming state is the play vector).
     """
-    return ca.fmin(ca.fmax(p_prev, x - r), x + r)
+    return fmin(fmax(p_prev, x - r), x + r)
+
+
+def stop_from_play(x, p, r):
+    """Stop output ``min(max(x - p, -r), r)``: ``x - p`` clamped so that ``|s| <= r`` survives round-off (as in
+    `lsffc_cosim.learning.hysteresis`)."""
+    return fmin(fmax(x - p, -r), r)
 
 
 def stop_update(x, x_prev, s_prev, r):
     """One step of a bank of stop operators in the textbook form ``min(r, max(-r, x_k - x_{k-1} + s_{k-1}))``
     (mathematically ``x_k - play_update(x_k, x_{k-1} - s_{k-1}, r)``; kept for reference and tests)."""
-    return ca.fmin(r, ca.fmax(-r, x - x_prev + s_prev))
+    return fmin(r, fmax(-r, x - x_prev + s_prev))
 
 
 def backward_difference(x, x_prev, h):
@@ -67,7 +84,7 @@ def unstandardize(y, mean, scale):
 
 def saturate(u, lo, hi):
     """Clip to ``[lo, hi]`` as ``min(max(u, lo), hi)`` (symbolic bounds allowed; +-inf means no bound)."""
-    return ca.fmin(ca.fmax(u, lo), hi)
+    return fmin(fmax(u, lo), hi)
 
 
 def kernel_expansion(z, support, coef, bias, kernel: str, sigma2: float | None = None, degree: int = 3,
@@ -99,12 +116,14 @@ def kernel_sum_function(support, coef, kernel: str, sigma2: float | None = None,
     support = np.atleast_2d(np.asarray(support, float))
     coef = np.asarray(coef, float).ravel()
     zm = ca.MX.sym("z", support.shape[1])
-    g = ca.mtimes(ca.DM(support), zm)
+    # g = support @ z written as (z^T support^T)^T: with the support vectors as the columns of a column-major
+    # constant, the generated loop reads each support vector contiguously (the direct form strides by n)
+    g = ca.mtimes(zm.T, ca.DM(support.T)).T
     if kernel == "rbf":
         if sigma2 is None or not float(sigma2) > 0:
             raise InputError(f"kernel expansion: RBF sigma2 must be > 0, got {sigma2!r}")
         sq = np.einsum("ij,ij->i", support, support)
-        d2 = ca.fmax(ca.DM(sq) - 2.0 * g + ca.dot(zm, zm), 0.0)
+        d2 = fmax(ca.DM(sq) - 2.0 * g + ca.dot(zm, zm), 0.0)
         k = ca.exp(d2 * (-0.5 / float(sigma2)))
     elif kernel == "poly":
         k = (g + float(coef0)) ** int(degree)
@@ -243,7 +262,7 @@ def feature_step(builder, x, z):
         n = bank.thresholds_.shape[0]
         sig = x if name == "x" else d
         p = play_update(sig, z[pos:pos + n], r)
-        feats.append(sig - p)
+        feats.append(stop_from_play(sig, p, r))
         plays.append(p)
         pos += n
     L = int(builder.lags)
@@ -269,12 +288,18 @@ def lssvr_expression(reg, F):
     """`lsffc_cosim.learning.lssvr.LSSVR.predict` (one sample, scalar output) in CasADi."""
     if np.ndim(reg.y_mean_) and np.size(reg.y_mean_) != 1:
         raise InputError(f"the regressor has {np.size(reg.y_mean_)} outputs; the controller needs exactly one")
-    zs = standardize(F, reg.x_mean_, reg.x_scale_)
-    if reg.solver_ == "primal" or (reg.kernel == "linear" and hasattr(reg, "coef_") and reg.solver_ == "dual"):
-        f = ca.dot(ca.DM(np.asarray(reg.coef_, float).ravel()), zs) + float(reg.b_)
+    mean, scale = np.asarray(reg.x_mean_, float), np.asarray(reg.x_scale_, float)
+    if reg.solver_ == "primal" or reg.kernel == "linear":
+        # linear in F: fold the standardisation into the weights (one multiply-add per feature at run time)
+        if reg.solver_ in ("primal", "dual") and getattr(reg, "coef_", None) is not None:
+            w = np.asarray(reg.coef_, float).ravel()          # (Nystrom's coef_ weighs its features, not F)
+        else:
+            w = np.asarray(reg.support_vectors_, float).T @ np.asarray(reg.alpha_, float).ravel()
+        w_raw = w / scale
+        f = ca.dot(ca.DM(w_raw), F) + (float(reg.b_) - float(w_raw @ mean))
     else:
-        f = kernel_expansion(zs, reg.support_vectors_, reg.alpha_, reg.b_, reg.kernel, sigma2=reg.sigma2,
-                             degree=reg.degree, coef0=reg.coef0)
+        f = kernel_expansion(standardize(F, mean, scale), reg.support_vectors_, reg.alpha_, reg.b_, reg.kernel,
+                             sigma2=reg.sigma2, degree=reg.degree, coef0=reg.coef0)
     return unstandardize(f, np.ravel(reg.y_mean_)[0], np.ravel(reg.y_scale_)[0])
 
 
@@ -301,7 +326,7 @@ def inverse_model_controller(model, name: str = "lssvm_feedforward", clamp: bool
     tol = RANGE_RTOL * max(1.0, hi - lo)
     x = u[0]
     out = ca.logic_or(x < lo - tol, x > hi + tol)
-    x_m = ca.if_else(ca.logic_and(clamp_p > 0.5, out), ca.fmin(ca.fmax(x, lo), hi), x)
+    x_m = ca.if_else(ca.logic_and(clamp_p > 0.5, out), fmin(fmax(x, lo), hi), x)
     F, z_next = feature_step(fb, x_m, z)
     v = lssvr_expression(reg, F)
     if model.output_clip_ is not None:
