@@ -14,8 +14,9 @@ Pipeline, each step a plain value handed to the next:
    Input layer: the feedback voltage, its derivative (backward difference) and ``n`` stop operators of it, ``n``
    the "number of neurons" of Table 6 (thresholds by Eq. 6). The paper also lists the input voltage and its
    derivative; in a P-loop log the input (command) voltage is the target itself, and the reference voltage fixes
-   it exactly by Eq. 8 (``v_cmd = 4 (v_ref - v_fdbk)``), so neither can enter a model that has to run without the
-   loop (feed-forward): we leave both out and say so. Kernel and neurons as in Table 6; gamma (and sigma^2 for RBF)
+   it by Eq. 8 (``v_cmd = 4 (v_ref - v_fdbk)`` where unsaturated), so neither can enter a model that has to run
+   without the loop (feed-forward): we leave both out, and report Model 2 with the reference voltage as an extra
+   input for comparison (``reference_voltage_input_check``). Kernel and neurons as in Table 6; gamma (and sigma^2 for RBF)
    by CSA + Nelder-Mead on 10-fold blocked CV (`lsffc_cosim.learning`).
 4. **Table 7**: every model tested on the records of its frequency; max |NE| (Eq. 7, normalized by the filtered
    reference command) over the steady state (`metrics.steady_state_mask`: two cycles after the window start,
@@ -111,6 +112,7 @@ class Record:
     v_cmd: np.ndarray
     v_fdbk_raw: np.ndarray
     v_cmd_raw: np.ndarray
+    v_ref: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     @property
@@ -167,7 +169,8 @@ def prepare_record(data: int, log: RigLog) -> Record:
     return Record(data=data, frequency_hz=float(f), amplitude_mm=float(a), log=log, window=w, t=log.time[w],
                   v_fdbk=filtering.bandpass(log.v_fdbk[w], fs, cycle_samples=cs),
                   v_cmd=filtering.bandpass(log.v_cmd[w], fs, cycle_samples=cs),
-                  v_fdbk_raw=log.v_fdbk[w], v_cmd_raw=log.v_cmd[w])
+                  v_fdbk_raw=log.v_fdbk[w], v_cmd_raw=log.v_cmd[w],
+                  v_ref=filtering.bandpass(log.v_ref[w], fs, cycle_samples=cs))
 
 
 # ---------------------------------------------------------------------------------------------------- models
@@ -301,6 +304,9 @@ def _run(out_dir, log_dir, quick, progress, seed, datasets) -> dict:
         bar.update(i + 1, f"Model {spec.number} fit {fit_s:.1f} s")
     bar.close()
 
+    # why the reference voltage is not an input: with it, Eq. 8 gives the command away
+    leak = _reference_voltage_check(records, dt, quick, seed)
+
     # 6. feed-forward on the rig ------------------------------------------------------------------------
     if fmu is not None:
         _feedforward(rows, fitted, records, fmu, quick, seed, progress)
@@ -312,6 +318,7 @@ def _run(out_dir, log_dir, quick, progress, seed, datasets) -> dict:
         "study": "paper section 4.3 (experimental)", "source": source, "quick": bool(quick), "seed": seed,
         "rows": rows, "models": model_info, "skipped_models": skipped,
         "sensitivity": _sensitivity(model_info, rows),
+        "reference_voltage_input_check": leak,
         "targets": {"target_pct": TARGET_PCT, "models_1_4_max_steady_ne_pct": worst,
                     "met": (worst is not None and worst <= TARGET_PCT and
                             all(m in fitted for m in (1, 2, 3, 4)))},
@@ -366,6 +373,29 @@ def _feedforward(rows, fitted, records, fmu, quick, seed, progress):
         row["_ff"] = (t, x_ref_mm, x_meas_mm, v_ff)
         bar.update(i + 1, f"Model {row['model']} Data #{d}")
     bar.close()
+
+
+def _reference_voltage_check(records, dt, quick, seed) -> dict | None:
+    """Model 2 again with the filtered reference voltage as an extra input channel (the 'input voltage' of the
+    paper's input layer read as V_ref). In a P-loop log v_cmd = 4 (v_ref - v_fdbk) wherever the command is not
+    saturated, and feed-forward has no reference voltage: reported for comparison, not used."""
+    spec = MODELS[2]
+    if not all(d in records for d in spec.tests):
+        return None
+    from ..learning.inverse import InverseHysteresisModel
+
+    model = InverseHysteresisModel(n_operators=spec.n_neurons, kernel="linear", derivative="backward", tune=True,
+                                   cost="cv", folds=10, blocked=True, extra_names=["v_ref"], random_state=seed)
+    train = [records[d] for d in spec.train]
+    model.fit([r.v_fdbk for r in train], [r.v_cmd for r in train], dt, extra=[r.v_ref[:, None] for r in train])
+    out = {}
+    for d in spec.tests:
+        r = records[d]
+        v = np.asarray(model.predict(r.v_fdbk, dt, extra=r.v_ref[:, None], exact=False))
+        out[str(d)] = round(max_steady_ne_pct(r.t, r.v_cmd, v, r.period, STEADY_SKIP_CYCLES), 4)
+    return {"model": 2, "extra_input": "filtered reference voltage", "max_steady_ne_pct": out,
+            "note": "v_cmd = 4 (v_ref - v_fdbk) in a P-loop log where unsaturated; a model with v_ref as an input "
+                    "needs the running P loop, so it cannot serve feed-forward"}
 
 
 def _sensitivity(model_info, rows) -> dict:
@@ -507,6 +537,18 @@ def _write_tables(out: Path, summary: dict) -> None:
         md += ["", "Paper: 10 neurons overshoot, 50 and 100 agree with the reference, more neurons add high-frequency "
                    "error and cost; 100 chosen. Ours: " + "; ".join(f for f in sens["findings"] if f.startswith("neurons"))
                + ". Fit time includes the CSA + Nelder-Mead tuning; step = one streaming prediction (Python).", ""]
+    leak = summary.get("reference_voltage_input_check")
+    if leak:
+        vals = ", ".join(f"#{d}: {v:.2f}" for d, v in leak["max_steady_ne_pct"].items())
+        ours = {str(r["test"]): r["lssvm_max_steady_ne_pct"] for r in rows if r["model"] == 2}
+        vals = ", ".join(f"#{d}: {v:.2f} ({_fmt(ours.get(d))})" for d, v in leak["max_steady_ne_pct"].items())
+        md += ["## Input layer: the reference voltage as an input", "",
+               "The paper's input layer lists the input voltage. In a P-loop log the input (command) voltage is the "
+               "target, and the reference voltage fixes it by Eq. 8 wherever the command is not saturated. Model 2 "
+               "with the filtered reference voltage as an extra input: max steady NE (%) per test, ours without it "
+               f"in brackets: {vals}. Whatever its accuracy, such a model needs the reference voltage of a running "
+               "P loop, which is what feed-forward replaces; our models use the feedback voltage, its derivative "
+               "and the stop operators only.", ""]
     md += ["## Models", "", "| Model | Training data | Neurons | Kernel | gamma | sigma^2 | Solver | Training samples | "
            "Fit (s) |", "|---|---|---|---|---|---|---|---|---|"]
     for i in summary["models"]:
