@@ -76,6 +76,14 @@ def test_j1_finds_a_known_delay():
         assert delay_ms(x_m, x_t, dt) == pytest.approx(lag * dt * 1000)
 
 
+def test_j1_matches_a_direct_pearson_search():
+    rng = np.random.default_rng(5)
+    x_t = np.cumsum(rng.standard_normal(3000))
+    x_m = np.roll(x_t, 11) + 0.5 * rng.standard_normal(3000)
+    corr = [np.corrcoef(x_m[j:], x_t[: 3000 - j])[0, 1] for j in range(50)]
+    assert delay_ms(x_m, x_t, 0.001) == pytest.approx(np.argmax(corr) * 1.0)
+
+
 def test_j2_to_j9_hand_cases():
     n = 1000
     t = np.arange(n) / 100.0

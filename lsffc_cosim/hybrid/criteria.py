@@ -25,13 +25,20 @@ def delay_ms(x_m, x_t, dt: float, max_lag: int = MAX_LAG) -> float:
     n = x_m.size
     if n <= max_lag:
         raise InputError(f"J1 needs more than {max_lag} samples, got {n}")
+    # Pearson correlation of x_m[L:] with x_t[:n-L] for every lag from running sums (one pass per lag for the
+    # cross term only)
+    c1m = np.concatenate([[0.0], np.cumsum(x_m)])
+    c2m = np.concatenate([[0.0], np.cumsum(x_m * x_m)])
+    c1t = np.concatenate([[0.0], np.cumsum(x_t)])
+    c2t = np.concatenate([[0.0], np.cumsum(x_t * x_t)])
     best, best_lag = -np.inf, 0
     for lag in range(max_lag):
-        a, b = x_m[lag:], x_t[: n - lag]
-        a = a - a.mean()
-        b = b - b.mean()
-        den = np.sqrt(np.dot(a, a) * np.dot(b, b))
-        c = np.dot(a, b) / den if den > 0 else -np.inf
+        m = n - lag
+        sm, sm2 = c1m[n] - c1m[lag], c2m[n] - c2m[lag]
+        st, st2 = c1t[m], c2t[m]
+        cov = np.dot(x_m[lag:], x_t[:m]) - sm * st / m
+        var = (sm2 - sm * sm / m) * (st2 - st * st / m)
+        c = cov / np.sqrt(var) if var > 0 else -np.inf
         if c > best:  # the first maximum wins, as MATLAB's max does
             best, best_lag = c, lag
     return 1000.0 * best_lag * dt

@@ -41,7 +41,11 @@ def _plant_ss(dt, p=None):
     num_x, num_f, den = plant_tf(p)
     n = den.size
     num = np.vstack([np.pad(num_x, (n - num_x.size, 0)), np.pad(num_f, (n - num_f.size, 0))])
-    A, B, C, D = scipy.signal.tf2ss(num, den)
+    import warnings
+
+    with warnings.catch_warnings():   # the numerator's tiny leading coefficients are exact zeros, not noise
+        warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
+        A, B, C, D = scipy.signal.tf2ss(num, den)
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, D), dt, method="zoh")
     return Ad, Bd[:, 0], Cd, Dd[:, 0]
 

@@ -21,7 +21,7 @@ def j_table(rows: dict[str, dict | None]) -> str:
     head = "| run | " + " | ".join(f"{k} ({J_UNITS[k]})" for k in keys) + " |\n"
     head += "|---|" + "---|" * len(keys) + "\n"
     for name, J in rows.items():
-        cells = ["unstable"] * len(keys) if not J else [f"{J[k]:.3g}" for k in keys]
+        cells = ["unstable"] * len(keys) if not J else ["n/a" if J[k] is None else f"{J[k]:.3g}" for k in keys]
         head += f"| {name} | " + " | ".join(cells) + " |\n"
     return head
 
