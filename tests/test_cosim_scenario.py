@@ -122,6 +122,10 @@ BAD = [
     (BASE.format(algorithm="jacobi", inputs=SINE).replace('fmu = "ctrl.fmu"', 'slave = "pidx"'),
      "unknown slave 'pidx'"),
     ("[simulation\n", "not valid TOML"),
+    ('[simulation]\nstep = 0.001\nstop = 1.0\n[components.c]\nslave = "pidf"\nparameters = { tf = -1.0 }\n',
+     r"\[components\.c\]: .*'tf'"),
+    ('[simulation]\nstep = 0.001\nstop = 1.0\n[components.c]\nslave = "lssvm-feedforward"\n'
+     'parameters = { model = "missing.npz" }\n', r"\[components\.c\]: .*missing\.npz"),
 ]
 
 

@@ -284,6 +284,8 @@ class Master:
                         s.setup(t0)
                 except (InputError, RunError):
                     raise
+                except (ValueError, FileNotFoundError, KeyError, TypeError) as exc:  # bad parameters/files
+                    raise InputError(f"component {name!r}: {exc}") from exc
                 except Exception as exc:
                     raise RunError(f"component {name!r}: setup failed: {exc}") from exc
                 finally:

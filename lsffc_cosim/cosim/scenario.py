@@ -128,8 +128,21 @@ class Scenario:
             raise InputError(f"{self.path}: {exc}") from None
 
     def validate(self) -> Master:
-        """Build slaves and master and check inputs and record names (no simulation)."""
-        m = self.master()
+        """Build slaves and master and check inputs and record names (no simulation). Native slaves are also
+        set up once (that checks their parameters and model files; FMUs were checked against their model
+        description)."""
+        slaves = self.slaves()
+        for name, s in slaves.items():
+            if self.components[name].kind == "slave":
+                try:
+                    s.setup(self.t0)
+                except InputError as exc:
+                    raise InputError(f"{self.path}: [components.{name}]: {exc}") from None
+                except (ValueError, FileNotFoundError, KeyError, TypeError) as exc:
+                    raise InputError(f"{self.path}: [components.{name}]: {exc}") from None
+                finally:
+                    s.close()
+        m = self.master(slaves)
         n = int(round((self.stop - self.t0) / self.step))
         try:
             m._external({ref: (lambda t: 0.0 * t) for ref in self.input_specs}, min(n, 2))
