@@ -72,3 +72,37 @@ def test_bad_lab_log_exits_2_naming_file_line_column(rig_study, tmp_path, capsys
     assert "Traceback" not in err
     assert main(["paper", "experimental", "--out", str(tmp_path / "o"), "--log-dir", str(tmp_path / "none"),
                  "--quiet"]) == 2
+
+
+def test_paper_style_lab_logs_displacements_and_no_command_column(rig_study, tmp_path):
+    """A lab that logged what the paper logged (reference and feedback displacement in mm, command from Eq. 8 with
+    the P gain as metadata) gets the same study: the command then lacks only the converters' rounding."""
+    from lsffc_cosim.paper.logs import read_log
+
+    out, s = rig_study
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    for d in (15, 16, 17):
+        log = read_log(out / "logs" / f"data{d}.csv")
+        body = "\n".join(f"{t * 1e3:.3f},{xr:.6f},{1e-3 * 15 * vf:.9f}"
+                         for t, xr, vf in zip(log.time, log.x_ref_mm, log.v_fdbk))
+        (lab / f"data{d}.csv").write_text(
+            "\ufeff# p_gain = 4\n# disp_per_volt_mm = 15\n# frequency_hz = 2\ntime,x_ref,x_fdbk\nms,mm,m\n" + body + "\n")
+    got = run_experimental_study(tmp_path / "o", log_dir=lab, quick=True, progress=False)
+    want = {(r["model"], r["test"]): r["lssvm_max_steady_ne_pct"] for r in s["rows"]}
+    for r in got["rows"]:
+        assert r["lssvm_max_steady_ne_pct"] == pytest.approx(want[(r["model"], r["test"])], abs=0.3)
+
+
+def test_too_short_or_too_slow_logs_are_refused(tmp_path):
+    t = np.arange(0, 2.5, 1e-3)
+    v = 0.5 * np.sin(2 * np.pi * t)
+    rows = "\n".join(f"{a:.3f},{b:.6f},{0.9 * b:.6f}" for a, b in zip(t, v))
+    (tmp_path / "data09.csv").write_text("# p_gain = 4\ntime,v_ref,v_fdbk\ns,V,V\n" + rows + "\n")
+    with pytest.raises(ValueError, match=r"data09.csv.*cycles of 1 Hz"):
+        run_experimental_study(tmp_path / "o", log_dir=tmp_path, progress=False)
+    t = np.arange(0, 12, 0.05)  # 20 Hz: no room for the 10 Hz band edge
+    rows = "\n".join(f"{a:.3f},{np.sin(2 * np.pi * a):.6f},{np.sin(2 * np.pi * a):.6f}" for a in t)
+    (tmp_path / "data09.csv").write_text("# p_gain = 4\ntime,v_ref,v_fdbk\ns,V,V\n" + rows + "\n")
+    with pytest.raises(ValueError, match=r"data09.csv.*sample rate 20 Hz"):
+        run_experimental_study(tmp_path / "o", log_dir=tmp_path, progress=False)

@@ -121,7 +121,7 @@ def read_log(path, expected_rate_hz: float | None = None) -> RigLog:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: log file not found")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (spreadsheet export) is not data
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
     lines = text.splitlines()
