@@ -219,3 +219,24 @@ def test_run_with_fastpath_gives_the_same_file(tmp_path, fmu_dir):
     assert main(["run", str(scn), "--out", str(tmp_path / "b"), "--quiet", "--fastpath"]) == 0
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
     assert json.loads((tmp_path / "b" / "summary.json").read_text())["fastpath"] is True
+
+
+def test_third_party_ssp_without_our_annotation(tmp_path, fmu_dir):
+    import zipfile
+
+    text = BASE.format(algorithm="gauss-seidel", inputs="") + \
+        '\n[components.osc]\nfmu = "osc.fmu"\n\n[[connections]]\nfrom = "osc.y0"\nto = "ctrl.u0"\n'
+    ssp = export_ssp(load_scenario(write(tmp_path, fmu_dir, text)), tmp_path / "ours.ssp")
+    bare = tmp_path / "bare.ssp"
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(bare, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                txt = data.decode()
+                a, b = txt.index("<ssc:Annotations>"), txt.index("</ssc:Annotations>") + len("</ssc:Annotations>")
+                data = (txt[:a] + txt[b:]).encode()
+            zout.writestr(item, data)
+    scn = load_scenario(bare)  # step from the FMUs' default experiment, stop from the ssd
+    assert scn.step == pytest.approx(1e-3) and scn.stop == pytest.approx(0.3)
+    assert scn.components["ctrl"].parameters == {"C_0_0": 20.0, "D_0_0": 5.0, "D_0_1": -5.0}
+    assert main(["run", str(bare), "--out", str(tmp_path / "o"), "--quiet"]) == 0

@@ -246,8 +246,20 @@ def import_ssp(path: str | Path) -> Scenario:
     if "stop" not in sim and de is not None and de.get("stopTime"):
         sim["stop"] = float(de.get("stopTime"))
     if "step" not in sim:
-        raise InputError(f"{path}: no communication step (the package has no lsffc-cosim annotation; "
-                         "SSP 1.0 has no step-size element)")
+        # SSP 1.0 has no step-size element: without our annotation take the FMUs' default experiment step
+        from fmpy import read_model_description
+
+        steps = []
+        for d in comps.values():
+            if "fmu" in d:
+                de_fmu = read_model_description(d["fmu"], validate=False).defaultExperiment
+                if de_fmu is not None and de_fmu.stepSize:
+                    steps.append(float(de_fmu.stepSize))
+        if not steps:
+            raise InputError(f"{path}: no communication step (no lsffc-cosim annotation, and no FMU states a "
+                             "default step size)")
+        sim["step"] = min(steps)
+    sim.setdefault("stop", 1.0)
     doc = {"simulation": sim, "components": comps, "connections": conns}
     if note.get("inputs"):
         doc["inputs"] = note["inputs"]
