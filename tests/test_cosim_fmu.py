@@ -1,6 +1,5 @@
 """The master on FMUs: exact references, libcosim cross-check, the actuator FMU, FMI 3, faults and cleanup."""
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -176,6 +175,14 @@ def test_algebraic_loop_of_fmus_iterates_with_state_rollback(fmus):
 def test_fmu_failure_reports_component_time_status_and_cleans_up(fmus, tmp_path, monkeypatch, status, label):
     counter = tmp_path / "instances.txt"
     monkeypatch.setenv("LSFFC_DLTI_COUNT", str(counter))
+    unpacked = []
+    setup = FMUSlave.setup
+
+    def spy(self, t0=0.0, stop=None):
+        setup(self, t0, stop)
+        unpacked.append(self.temp_dir)
+
+    monkeypatch.setattr(FMUSlave, "setup", spy)
     slaves = fmu_slaves(fmus)
     slaves["plant"] = FMUSlave(fmus["plant"], "plant", parameters={"fail_time": 0.1234, "fail_status": status})
     out = tmp_path / "results.csv"
@@ -191,10 +198,9 @@ def test_fmu_failure_reports_component_time_status_and_cleans_up(fmus, tmp_path,
     assert counts.count(1) == 3
     # after Fatal the FMI standard forbids further calls on that instance: the others are freed
     assert counts.count(-1) == (3 if status == 3 else 2)
-    for s in slaves.values():
-        assert s.temp_dir is None
-    assert not any(Path(s.path).name in str(p) for p in Path(os.environ.get("TMPDIR", "/tmp")).glob("lsffc-*")
-                   for s in slaves.values())
+    assert len(unpacked) == 3 and all(Path(d).name.startswith("lsffc-") for d in unpacked)
+    assert not any(Path(d).exists() for d in unpacked)  # every extracted FMU folder removed
+    assert all(s.temp_dir is None for s in slaves.values())
 
 
 def test_fmu_variables_are_checked_before_running(fmus):
