@@ -164,7 +164,17 @@ def test_realtime_pacing_takes_wall_time_and_reports_overruns():
     t0 = time.perf_counter()
     res = Master(make(systems), CONN, 2e-3, realtime=1.0).run(0.1, inputs={"ctrl.u0": lambda t: 1.0 + 0 * t})
     assert time.perf_counter() - t0 >= 0.1
-    assert "overruns" in res.stats and res.stats["overruns"] >= 0
+    assert res.stats["realtime_factor"] == 1.0
+
+    class Slow(Slave):
+        inputs = {}
+        outputs = {"y": 0.0}
+
+        def _do_step(self, t, h):
+            time.sleep(0.004)  # a component slower than the 2 ms it has per step
+
+    res = Master({"s": Slow("s")}, [], 2e-3, realtime=1.0).run(0.04)
+    assert res.stats["overruns"] >= 15 and res.stats["max_lateness_s"] > 0.02
 
 
 def test_bad_configurations_are_refused_before_running():
