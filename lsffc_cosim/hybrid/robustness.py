@@ -56,7 +56,7 @@ def aggregate(results: list[dict]) -> dict:
 
 
 def run_trials(setup, trials: int, seed: int = 0, scheduler: str | None = None, workers: int | None = None,
-               on_result: Callable[[dict], None] | None = None) -> list[dict]:
+               on_result: Callable[[dict], None] | None = None, connect_timeout: str = "15s") -> list[dict]:
     """Run ``trials`` perturbed trials; returns their records sorted by index."""
     jobs = trial_setups(setup, trials, seed)
     if not jobs:
@@ -75,7 +75,7 @@ def run_trials(setup, trials: int, seed: int = 0, scheduler: str | None = None, 
             raise InputError("--scheduler needs dask[distributed] installed (pip install 'lsffc-cosim[dask]')") \
                 from None
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=connect_timeout)
         except (OSError, TimeoutError) as exc:
             raise InputError(f"cannot connect to the Dask scheduler {scheduler!r}: {exc}") from None
         try:

@@ -51,8 +51,8 @@ class HybridSetup:
     poly_order: int = 3
     poly_tau: float = 0.024
     feedforward: Any = None             # fitted InverseHysteresisModel or a model file, for lssvm*
-    fb_kp: float = 0.5                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
-    fb_ki: float = 20.0
+    fb_kp: float = 0.2                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
+    fb_ki: float = 10.0
     divergence_factor: float = 20.0     # |x_t| beyond this many reference peaks: unstable
 
     @property
