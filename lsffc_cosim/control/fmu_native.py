@@ -8,6 +8,11 @@ run-time parameters.
 Variables of the feed-forward FMU: input ``x_des`` (m); outputs ``u`` (unit of the training data) and
 ``x_des_out_of_range`` (1 while x_des is outside the training range); parameters ``clamp`` (Boolean), ``u_min``,
 ``u_max``; the feature memory as discrete states (``state_*``).
+
+Out-of-range warnings: the controller declares ``warnings = [("x_des_out_of_range", message)]``; they are handed
+to the exporter (``ModelSpec.extra["warnings"]``, and a ``ModelSpec.warnings`` field when the exporter has one) so
+the generic C wrapper can log them with warning status. Until the wrapper does, a host sees the excursion in the
+``x_des_out_of_range`` output; the Python FMU logs it through the FMI logger.
 """
 from __future__ import annotations
 
@@ -36,7 +41,11 @@ def controller_spec(ctrl: native.DiscreteController, units: dict[str, str] | Non
         return Var(prefix + name, float(start) if kind == "Real" else bool(start), units.get(name), desc,
                    type=kind, min=lo, max=hi, min_exclusive=excl)
 
+    kwargs = {}
+    if "warnings" in getattr(ModelSpec, "__dataclass_fields__", {}):
+        kwargs["warnings"] = list(ctrl.warnings)   # an exporter that logs them through the FMI logger
     return ModelSpec(
+        extra={"warnings": list(ctrl.warnings)}, **kwargs,
         name=ctrl.name,
         states=[var(n, s, f"controller memory {n}", prefix="state_") for n, s in ctrl.states.items()],
         inputs=[var(n, s, "") for n, s in ctrl.inputs.items()],
