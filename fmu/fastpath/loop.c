@@ -25,7 +25,7 @@ typedef struct {
     int rate;
 } Comp;
 
-enum { OP_SET = 1, OP_PUSH = 2, OP_PULL = 3, OP_STEP = 4, OP_SYNC = 5 };
+enum { OP_SET = 1, OP_PUSH = 2, OP_PULL = 3, OP_STEP = 4, OP_SYNC = 5, OP_XCHG = 6 };
 
 typedef struct {
     int code, comp;
@@ -88,6 +88,12 @@ static int run_ops(const Plan *p, const Op *ops, int n_ops, long k, Fail *f) {
             st = c->step(c->inst, t, hh, 1);
             break;
         }
+        case OP_XCHG: /* set inputs, get (feedthrough) outputs */
+            st = c->set(c->inst, c->vr_in, (size_t)c->n_in, V + c->in_slot);
+            if (st > 1) { f->op = OP_PUSH; goto failed; }
+            st = c->get(c->inst, c->vr_out, (size_t)c->n_out, V + c->out_slot);
+            if (st > 1) { f->op = OP_PULL; goto failed; }
+            continue;
         case OP_SYNC: /* set inputs, step, get outputs (a component nobody reads between them) */
             st = c->set(c->inst, c->vr_in, (size_t)c->n_in, V + c->in_slot);
             if (st <= 1) {
@@ -130,9 +136,28 @@ int lsffc_sync2(const Sync *s, double t, double h) {
     return 0;
 }
 
+/* set inputs then get outputs in one call (a feedthrough component at t_k); codes as lsffc_sync2 (which 1, 3). */
+int lsffc_xchg2(const Sync *s) {
+    const Comp *c = &s->c;
+    int st = c->n_in ? c->set(c->inst, c->vr_in, (size_t)c->n_in, s->in) : 0;
+    if (st > 1) return 8 + st;
+    st = c->n_out ? c->get(c->inst, c->vr_out, (size_t)c->n_out, s->out) : 0;
+    if (st > 1) return 24 + st;
+    return 0;
+}
+
 typedef int (*Set3F)(void *, const unsigned int *, size_t, const double *, size_t);
 typedef int (*Get3F)(void *, const unsigned int *, size_t, double *, size_t);
 typedef int (*Step3F)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
+
+int lsffc_xchg3(const Sync *s) {
+    const Comp *c = &s->c;
+    int st = c->n_in ? ((Set3F)(void *)c->set)(c->inst, c->vr_in, (size_t)c->n_in, s->in, (size_t)c->n_in) : 0;
+    if (st > 1) return 8 + st;
+    st = c->n_out ? ((Get3F)(void *)c->get)(c->inst, c->vr_out, (size_t)c->n_out, s->out, (size_t)c->n_out) : 0;
+    if (st > 1) return 24 + st;
+    return 0;
+}
 
 int lsffc_sync3(const Sync *s, double t, double h) {
     const Comp *c = &s->c;

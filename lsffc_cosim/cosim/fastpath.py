@@ -22,7 +22,7 @@ from ..errors import InputError, RunError
 from ..paths import FMU_SRC_DIR, cache_dir
 
 LOOP_SRC = FMU_SRC_DIR / "fastpath" / "loop.c"
-OP = {"set": 1, "push": 2, "pull": 3, "step": 4, "sync": 5}
+OP = {"set": 1, "push": 2, "pull": 3, "step": 4, "sync": 5, "xchg": 6}
 
 
 class Comp(ctypes.Structure):
@@ -86,6 +86,10 @@ def library() -> ctypes.CDLL:
     for name in ("lsffc_sync2", "lsffc_sync3"):
         fn = getattr(lib, name)
         fn.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+        fn.restype = ctypes.c_int
+    for name in ("lsffc_xchg2", "lsffc_xchg3"):
+        fn = getattr(lib, name)
+        fn.argtypes = [ctypes.c_void_p]
         fn.restype = ctypes.c_int
     _LIB = lib
     return lib
@@ -246,7 +250,7 @@ class FastPlan:
 
         if fail.kind == 1:
             c = self.comps[fail.comp]
-            fn = {1: "SetReal", 2: "SetReal", 3: "GetReal", 4: "DoStep", 5: "DoStep"}[fail.op]
+            fn = {1: "SetReal", 2: "SetReal", 3: "GetReal", 4: "DoStep", 5: "DoStep", 6: "SetReal"}[fail.op]
             raise status_error(self.m.slaves[c], c, self.m.t0 + fail.k * self.m.step, fn, fail.status)
         ref = self.prog.bounds[fail.index][0] if fail.kind == 3 else None
         values = [(f"{c}.{v}", self.V[self.out_slot[c] + j]) for c in self.comps

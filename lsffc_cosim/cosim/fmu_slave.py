@@ -14,6 +14,7 @@ only the library is unloaded and the folder removed.
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import shutil
 import tempfile
@@ -309,7 +310,8 @@ class FMUSlave(Slave):
     def bind_sync(self, inputs, outputs, inbuf, outbuf):
         """``sync(t, h) -> code``: set ``inbuf`` to the inputs, doStep, get the outputs into ``outbuf`` in one
         call of the compiled helper (``fmu/fastpath/loop.c``); 0 on success, else 8 * which + status (which: 1 set,
-        2 doStep, 3 get). None if the helper cannot be built (the master then makes the three calls)."""
+        2 doStep, 3 get). ``sync.exchange() -> code`` does set + get only. None if the helper cannot be built
+        (the master then makes the separate calls)."""
         from . import fastpath
 
         try:
@@ -330,6 +332,11 @@ class FMUSlave(Slave):
 
         def call(t, h, _fn=fn, _ref=ref, _keep=keep):
             return _fn(_ref, t, h)
+
+        xfn = lib.lsffc_xchg2 if self.fmi == 2 else lib.lsffc_xchg3
+        exchange = functools.partial(xfn, ref)  # set inputs + get outputs, one call
+        exchange.keep = keep  # the struct and buffers live as long as either callable
+        call.exchange = exchange
         return call
 
     def _step_raw(self, t, h):

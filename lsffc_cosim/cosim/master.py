@@ -501,6 +501,15 @@ class Program:
         self.B = [(0, "sync", c, 1) if c in fuse else op for op, c in zip(self.B, self.comps)]
         self.C = [op for op in self.C if op[2] not in fuse]
         self.fused = fuse
+        # a push directly followed by a pull of the same component: one exchange
+        merged: list[tuple] = []
+        for op in self.A:
+            if op[1] == "pull" and merged and merged[-1][1] == "push" and merged[-1][2] == op[2] \
+                    and merged[-1][0] == op[0]:
+                merged[-1] = (op[0], "xchg", op[2], None)
+            else:
+                merged.append(op)
+        self.A = merged
 
 
 def _merge_pushes(ops: list[tuple]) -> list[tuple]:
@@ -551,10 +560,12 @@ class _Plan:
             else:
                 ns[f"step{i}"], fmu_status = s.step, False
             self.bufs[c] = (ins, outs, fmu_status)
-            if c in prog.fused and hasattr(s, "bind_sync"):
+            if hasattr(s, "bind_sync"):
                 sync = s.bind_sync(ins, outs, ib, ob)
                 if sync is not None:
-                    ns[f"sync{i}"] = sync
+                    if c in prog.fused:
+                        ns[f"sync{i}"] = sync
+                    ns[f"xchg{i}"] = sync.exchange
             pull()  # initial outputs (valid at t0 for state outputs)
         for j, key in enumerate(prog.ext_keys):
             ns[f"X{j}"] = ext[key]
@@ -594,6 +605,11 @@ class _Plan:
                     body = [f"push{i}()"]
                 elif op == "pull":
                     body = [f"pull{i}()"]
+                elif op == "xchg":
+                    if f"xchg{i}" in ns:
+                        body = [f"st = xchg{i}()", f"if st: _sync_status({i}, t, st)"]
+                    else:
+                        body = [f"push{i}()", f"pull{i}()"]
                 elif op == "sync":
                     if f"sync{i}" in ns:
                         body = [f"st = sync{i}(t, h)", f"if st: _sync_status({i}, t, st)"]
