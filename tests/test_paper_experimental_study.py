@@ -106,3 +106,15 @@ def test_too_short_or_too_slow_logs_are_refused(tmp_path):
     (tmp_path / "data09.csv").write_text("# p_gain = 4\ntime,v_ref,v_fdbk\ns,V,V\n" + rows + "\n")
     with pytest.raises(ValueError, match=r"data09.csv.*sample rate 20 Hz"):
         run_experimental_study(tmp_path / "o", log_dir=tmp_path, progress=False)
+
+
+def test_log_of_the_wrong_protocol_is_refused(tmp_path):
+    from lsffc_cosim.paper.experimental import dominant_frequency
+
+    t = np.arange(0, 12, 1e-3)
+    assert dominant_frequency(np.sin(2 * np.pi * 1.37 * t), 1000.0) == pytest.approx(1.37, rel=1e-3)
+    v = 0.5 * np.sin(2 * np.pi * 2.0 * t)  # a 2 Hz record filed as Data #9 (1 Hz)
+    rows = "\n".join(f"{a:.3f},{b:.6f},{0.9 * b:.6f}" for a, b in zip(t, v))
+    (tmp_path / "data09.csv").write_text("# p_gain = 4\ntime,v_ref,v_fdbk\ns,V,V\n" + rows + "\n")
+    with pytest.raises(ValueError, match=r"data09.csv.*oscillates at 2 Hz.*1 Hz protocol"):
+        run_experimental_study(tmp_path / "o", log_dir=tmp_path, progress=False)

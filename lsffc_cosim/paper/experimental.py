@@ -158,6 +158,10 @@ def prepare_record(data: int, log: RigLog) -> Record:
     fs = log.sample_rate_hz
     if fs < 4 * filtering.BAND_HZ[1]:
         raise InputError(f"{log.source}: sample rate {fs:.6g} Hz is too low for the 10 Hz band edge (need >= 40 Hz)")
+    f_seen = dominant_frequency(log.v_ref, fs)
+    if abs(f_seen - f) > 0.05 * f:
+        raise InputError(f"{log.source}: the reference oscillates at {f_seen:.3g} Hz but Data #{data} is a {f:g} Hz "
+                         f"protocol (check the file's number or its frequency_hz metadata)")
     try:
         w = filtering.whole_cycle_window(len(log.time), fs, f, SKIP_CYCLES)
     except InputError as exc:
@@ -171,6 +175,18 @@ def prepare_record(data: int, log: RigLog) -> Record:
                   v_cmd=filtering.bandpass(log.v_cmd[w], fs, cycle_samples=cs),
                   v_fdbk_raw=log.v_fdbk[w], v_cmd_raw=log.v_cmd[w],
                   v_ref=filtering.bandpass(log.v_ref[w], fs, cycle_samples=cs))
+
+
+def dominant_frequency(x, fs: float) -> float:
+    """Frequency (Hz) of the largest spectral peak of ``x`` (mean removed, Hann window, parabolic interpolation)."""
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    spec = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n), 8 * n))
+    k = int(np.argmax(spec[1:])) + 1
+    if 1 <= k < spec.size - 1:
+        a, b, c = np.log(spec[k - 1:k + 2] + 1e-300)
+        k = k + 0.5 * (a - c) / (a - 2 * b + c)
+    return float(k * fs / (8 * n))
 
 
 # ---------------------------------------------------------------------------------------------------- models
