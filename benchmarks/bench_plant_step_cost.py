@@ -14,11 +14,16 @@ import time
 
 import numpy as np
 
+# timings are the best of CHUNKS short runs: on a shared machine the minimum is the least disturbed one
+# (Python loops and libcosim run in chunks of PY_CHUNK steps, a few ms, shorter than a scheduler time slice under load)
+CHUNKS = 20
+PY_CHUNK = 1000
+
 
 def c_host(path, n, cpu, parameters=None):
     from lsffc_cosim.fmi.chost import run_fmu
 
-    r = run_fmu(path, {"x_ref": np.full(n, 0.005)}, ["x"], h=1e-3, repeat=5, cpu=cpu, parameters=parameters)
+    r = run_fmu(path, {"x_ref": np.full(n, 0.005)}, ["x"], h=1e-3, repeat=CHUNKS, cpu=cpu, parameters=parameters)
     return r.us_per_step
 
 
@@ -35,7 +40,8 @@ def fmpy_loop(path, n, raw):
     s.enterInitializationMode()
     s.exitInitializationMode()
     best = float("inf")
-    for _ in range(3):
+    n = min(n, PY_CHUNK)
+    for _ in range(CHUNKS * 5):
         if raw:
             vin = (ctypes.c_uint * 1)(vr["x_ref"])
             vout = (ctypes.c_uint * 1)(vr["x"])
@@ -77,7 +83,8 @@ def libcosim(path, n):
     exe.real_initial_value(i, vr["x_ref"], 0.005)
     exe.step(10)
     best = float("inf")
-    for _ in range(3):
+    n = min(n, PY_CHUNK)
+    for _ in range(CHUNKS * 5):
         t0 = time.perf_counter()
         exe.step(n)
         best = min(best, (time.perf_counter() - t0) / n * 1e6)
@@ -86,7 +93,7 @@ def libcosim(path, n):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--steps", type=int, default=10_000, help="steps per timed run (default 10000)")
     ap.add_argument("--cpu", type=int, default=0, help="CPU to pin to (default 0)")
     args = ap.parse_args()
     from lsffc_cosim.plant.build import build_actuator_fmu
@@ -100,7 +107,7 @@ def main():
         if variant == "nonlinear":
             rows.append((variant, "C host, cs_step_max = 0.1 ms (10 RK4 substeps, accuracy setting)",
                          c_host(path, n, args.cpu, {"cs_step_max": 1e-4}), "-"))
-        rows.append((variant, "fmpy FMU2Slave set + doStep + get", fmpy_loop(path, n // 2, raw=False), "<= 6"))
+        rows.append((variant, "fmpy FMU2Slave set + doStep + get", fmpy_loop(path, n, raw=False), "<= 6"))
         rows.append((variant, "fmpy raw ctypes fmi2SetReal + fmi2DoStep + fmi2GetReal", fmpy_loop(path, n, raw=True),
                      "<= 6"))
         try:
@@ -109,7 +116,7 @@ def main():
             rows.append((variant, f"libcosim: {exc}", float("nan"), "-"))
     load = os.getloadavg()[0]
     print("Actuator FMU benchmark2020, FMI 2.0 CS, 1 ms step (linear: exact ZOH map; nonlinear: 4 RK4 substeps of "
-          f"0.25 ms), pinned to CPU {args.cpu}, best of repeats, load average {load:.1f} on {os.cpu_count()} CPUs\n")
+          f"0.25 ms), pinned to CPU {args.cpu}, best of 20 runs (Python loops and libcosim: 100 runs of 1000 steps), load average {load:.1f} on {os.cpu_count()} CPUs\n")
     print("| variant | host | us per step | target |")
     print("|---|---|---|---|")
     for v, host, us, target in rows:
