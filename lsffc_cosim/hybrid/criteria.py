@@ -36,7 +36,7 @@ def delay_ms(x_m, x_t, dt: float, max_lag: int = MAX_LAG) -> float:
         m = n - lag
         sm, sm2 = c1m[n] - c1m[lag], c2m[n] - c2m[lag]
         st, st2 = c1t[m], c2t[m]
-        cov = np.dot(x_m[lag:], x_t[:m]) - sm * st / m
+        cov = float(np.add.reduce(x_m[lag:] * x_t[:m])) - sm * st / m  # not BLAS: its threads stall under load
         var = (sm2 - sm * sm / m) * (st2 - st * st / m)
         c = cov / np.sqrt(var) if var > 0 else -np.inf
         if c > best:  # the first maximum wins, as MATLAB's max does

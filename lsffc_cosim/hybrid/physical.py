@@ -103,6 +103,32 @@ class Sensors(Slave):
         v["x_t_q"] = convert(v["x_t"], q, lim)
         v["f_e"] = v["force"] + self._nf if self._delay == 0 else self._buf[0]
 
+    def bind(self, inputs, outputs):
+        """Fast accessors: a set refreshes only the outputs that depend on the inputs set."""
+        inputs, outputs = tuple(inputs), tuple(outputs)
+        for n in inputs:
+            if n not in self.inputs:
+                raise InputError(f"{self.name}: no input {n!r}")
+        values = self.values
+        refresh_m = "x" in inputs
+        refresh_t = "x_t" in inputs
+        refresh_f = "force" in inputs and int(values["force_delay"]) == 0
+
+        def set_inputs(vals):
+            for n, x in zip(inputs, vals):
+                values[n] = x
+            q, lim = values["quantum"], values["limit"]
+            if refresh_m:
+                values["x_m"] = convert(values["x"] + self._nx, q, lim)
+            if refresh_t:
+                values["x_t_q"] = convert(values["x_t"], q, lim)
+            if refresh_f:
+                values["f_e"] = values["force"] + self._nf
+
+        def get_outputs():
+            return [values[n] for n in outputs]
+        return set_inputs, get_outputs
+
     def _do_step(self, t, h):
         if self._delay:
             self._buf.append(self.values["force"] + self._nf)

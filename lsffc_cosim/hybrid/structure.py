@@ -78,21 +78,48 @@ class StructureSlave(Slave):
             from ..errors import RunError
             raise RunError(f"{self.name}: the numerical substructure diverged at t = {t + h:.4f} s")
         sw[:ns] = self._next
+        self._publish()
 
-    def _outputs(self):
-        sw = self._sw if hasattr(self, "_sw") else None
-        if sw is None:
-            return
-        v = self.values
+    def _publish(self):
+        # outputs are functions of the state only: refreshed when the state changes, not on every set()
+        v, sw = self.values, self._sw
         for i, key in enumerate(self._floor_names):
             v[key] = float(sw[i])
         v["x_t"] = float(sw[self.partition.dof])
+
+    def step(self, t, h):
+        self._do_step(t, h)
+        self.time = t + h
+
+    def setup(self, t0=0.0):
+        super().setup(t0)
+        self._publish()
+
+    def bind(self, inputs, outputs):
+        """Fast accessors for the master: inputs go straight into the step vector."""
+        inputs, outputs = tuple(inputs), tuple(outputs)
+        for n in inputs:
+            if n not in self.inputs:
+                raise InputError(f"{self.name}: no input {n!r}")
+        for n in outputs:
+            if n not in self.values:
+                raise InputError(f"{self.name}: no variable {n!r}")
+        values = self.values
+
+        def set_inputs(vals):
+            for n, x in zip(inputs, vals):
+                values[n] = x
+
+        def get_outputs():
+            return [values[n] for n in outputs]
+        return set_inputs, get_outputs
 
     def _get_internal(self):
         return self._sw.copy()
 
     def _set_internal(self, internal):
-        self._sw = np.array(internal, dtype=float)
+        self._sw[:] = internal
+        self._publish()
 
     @property
     def displacements(self) -> np.ndarray:
