@@ -28,6 +28,9 @@ min(N, 1000)) prototypes. With ``tune=True``, kernel models are tuned (`tuning.t
 closed-form cost) on every k-th training row, k = ceil(N / ``tune_max_samples``), then refitted on all rows with
 the chosen solver; the choice is in ``solver_`` and ``tuning_``.
 
+``max_train_samples`` (default None: all rows) caps the rows the final fit uses: features are computed on the
+full records (so the hysteresis memory is exact), then every k-th row is kept, k = ceil(N / max_train_samples).
+
 Training on several records: pass lists of arrays for x, v (and extra); each record starts from the initial
 state, so no hysteresis memory leaks between records.
 """
@@ -60,7 +63,8 @@ class InverseHysteresisModel:
                  sigma2=None, degree=3, coef0=1.0, solver="auto", n_components=None, max_dual_samples=3000,
                  prototypes="renyi", derivative_cutoff_hz=None, stop_inputs=("x",), extra_derivative=False,
                  extra_names=None, cost="cv", folds=10, blocked=True, tune_method="csa+simplex",
-                 tune_max_samples=1000, standardize=True, clip_output=True, clip_margin=0.0, random_state=None):
+                 tune_max_samples=1000, max_train_samples=None, standardize=True, clip_output=True,
+                 clip_margin=0.0, random_state=None):
         self.n_operators = n_operators
         self.kernel = kernel
         self.derivative = derivative
@@ -83,6 +87,7 @@ class InverseHysteresisModel:
         self.blocked = blocked
         self.tune_method = tune_method
         self.tune_max_samples = tune_max_samples
+        self.max_train_samples = max_train_samples
         self.standardize = standardize
         self.clip_output = clip_output
         self.clip_margin = clip_margin
@@ -91,7 +96,7 @@ class InverseHysteresisModel:
     _PARAMS = ("n_operators", "kernel", "derivative", "lags", "tune", "gamma", "sigma2", "degree", "coef0",
                "solver", "n_components", "max_dual_samples", "prototypes", "derivative_cutoff_hz", "stop_inputs",
                "extra_derivative", "extra_names", "cost", "folds", "blocked", "tune_method", "tune_max_samples",
-               "standardize", "clip_output", "clip_margin", "random_state")
+               "max_train_samples", "standardize", "clip_output", "clip_margin", "random_state")
 
     def get_params(self, deep=False):
         return {p: getattr(self, p) for p in self._PARAMS}
@@ -154,6 +159,14 @@ class InverseHysteresisModel:
             raise ValueError(f"feature column {fb.columns_[const[0]]!r} is constant over the training data "
                              f"(check x/extra, or reduce lags/n_operators)")
         self.features_ = fb
+        self.n_train_rows_ = F.shape[0]
+        if self.max_train_samples is not None:
+            cap = self.max_train_samples
+            if isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2:
+                raise ValueError(f"max_train_samples must be an integer >= 2 or None, got {cap!r}")
+            if F.shape[0] > cap:
+                keep = np.arange(0, F.shape[0], math.ceil(F.shape[0] / cap))
+                F, V = F[keep], V[keep]
         N, d = F.shape
         sigma2 = float(d) if self.sigma2 is None else self.sigma2
         est = LSSVR(kernel=self.kernel, gamma=self.gamma, sigma2=sigma2, degree=self.degree, coef0=self.coef0,

@@ -73,7 +73,8 @@ def solve_bordered(H: np.ndarray, Y: np.ndarray, overwrite: bool = False):
     rhs[:, :-1] = Y
     rhs[:, -1] = 1.0
     try:
-        c = sla.cho_factor(H, lower=True, overwrite_a=overwrite, check_finite=False)
+        # H is symmetric: its transpose is the F-ordered view LAPACK factorises in place (no N^2 copy)
+        c = sla.cho_factor(H.T, lower=False, overwrite_a=overwrite, check_finite=False)
         sol = sla.cho_solve(c, rhs, check_finite=False)
         factor = ("chol", c)
     except np.linalg.LinAlgError:
@@ -119,30 +120,46 @@ def select_prototypes(Z: np.ndarray, M: int, method: str, kernel: str, sigma2: f
     if method == "kmeans":
         return _kmeans(Z, Z[idx].copy(), n_iter or 10)
     # Renyi: quadratic Renyi entropy H = -log(1'K1 / M^2) of the selected set (LS-SVMlab kentropy); a swap of a
-    # selected point p for a candidate c is kept when it lowers 1'K1. Row sums make each trial O(M d).
+    # selected point p for a candidate c is kept when it lowers 1'K1. The M x M kernel of the selected set is
+    # cached, so a trial costs one kernel row K(c, S).
     kp = dict(kernel=kernel, sigma2=sigma2, degree=degree, coef0=coef0)
     S = Z[idx]
-    rows = kernel_matrix(S, S, **kp).sum(axis=1)
+    Kss = kernel_matrix(S, S, **kp)
+    rows = Kss.sum(axis=1)
     diag_c = kernel_diag(Z, **kp)
+    ss = np.einsum("ij,ij->i", S, S) if kernel == "rbf" else None
     selected = np.zeros(N, bool)
     selected[idx] = True
-    trials = n_iter if n_iter is not None else min(2 * N, 20000)
+    trials = n_iter if n_iter is not None else min(N, 10000)
     slots = rng.integers(0, M, size=trials)
     cands = rng.integers(0, N, size=trials)
     for j, c in zip(slots, cands):
         if selected[c]:
             continue
-        kc = kernel_matrix(Z[c:c + 1], S, **kp)[0]          # K(c, S)
-        kpj = kernel_matrix(S[j:j + 1], S, **kp)[0]          # K(p, S), includes K(p, p)
+        zc = Z[c]
+        g = S @ zc
+        if kernel == "rbf":
+            kc = np.exp((ss + float(zc @ zc) - 2.0 * g).clip(min=0.0) * (-0.5 / sigma2))
+        elif kernel == "linear":
+            kc = g
+        else:
+            kc = (g + coef0) ** degree
+        kpj = Kss[j]
         cross = kc.sum() - kc[j]                              # sum_{k != p} K(c, x_k)
         delta = 2.0 * (cross - (rows[j] - kpj[j])) + diag_c[c] - kpj[j]
         if delta < 0.0:
+            kc = kc.copy()
+            kc[j] = diag_c[c]
             rows += kc - kpj
-            rows[j] = cross + diag_c[c]
+            rows[j] = kc.sum()
+            Kss[j, :] = kc
+            Kss[:, j] = kc
             selected[idx[j]] = False
             selected[c] = True
             idx[j] = c
-            S[j] = Z[c]
+            S[j] = zc
+            if ss is not None:
+                ss[j] = float(zc @ zc)
     return S
 
 
@@ -301,19 +318,23 @@ class LSSVR(RegressorMixin, BaseEstimator):
         kp = self._kernel_params()
         C = select_prototypes(Z, M, self.prototypes, rng=rng, **kp)
         Kmm = kernel_matrix(C, C, **kp)
-        lam, U = np.linalg.eigh(Kmm)
+        with blas_single_thread(M):      # threaded eigh of ~1000^2 stalls 8x on a busy 2-core machine
+            lam, U = np.linalg.eigh(Kmm)
         keep = lam > 1e-12 * max(lam.max(), 1e-300)
         P = U[:, keep] / np.sqrt(lam[keep])
-        p = P.shape[1]
-        G = np.zeros((p, p))
-        s = np.zeros(p)
-        FtY = np.zeros((p, Ys.shape[1]))
+        # moments of the features F = K_NC P accumulated as P'(K'K)P: one symmetric rank-k update per chunk
+        # instead of forming F (saves the N M^2 product with P)
+        KtK = np.zeros((M, M))
+        ks = np.zeros(M)
+        KtY = np.zeros((M, Ys.shape[1]))
         for start in range(0, N, _CHUNK):
-            F = kernel_matrix(Z[start:start + _CHUNK], C, **kp) @ P
-            G += F.T @ F
-            s += F.sum(axis=0)
-            FtY += F.T @ Ys[start:start + _CHUNK]
-        w, b = ridge_with_bias(G, s, N, FtY, Ys.sum(axis=0), gamma)
+            Kc = kernel_matrix(Z[start:start + _CHUNK], C, **kp)
+            KtK += Kc.T @ Kc
+            ks += Kc.sum(axis=0)
+            KtY += Kc.T @ Ys[start:start + _CHUNK]
+        G = P.T @ KtK @ P
+        G = 0.5 * (G + G.T)
+        w, b = ridge_with_bias(G, P.T @ ks, N, P.T @ KtY, Ys.sum(axis=0), gamma)
         self.support_vectors_ = C
         self.projection_ = P
         self.coef_ = w
