@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError, RunError
 from ..paths import FMU_SRC_DIR, cache_dir
+from .master import PlanBase
 
 LOOP_SRC = FMU_SRC_DIR / "fastpath" / "loop.c"
 OP = {"set": 1, "push": 2, "pull": 3, "step": 4, "sync": 5, "xchg": 6}
@@ -129,18 +130,12 @@ def unsupported(m) -> str | None:
     return None
 
 
-class FastPlan:
+class FastPlan(PlanBase):
     """C execution of a `Program` (same interface as the Python plan: ``source``, ``execute``)."""
 
     def __init__(self, m, ext: dict, rec: list[str], n: int):
-        from .master import Program
-
-        self.m, self.n = m, n
-        prog = Program(m, ext, rec)
-        self.prog = prog
-        comps = prog.comps
-        self.comps = comps
-        cid = {c: i for i, c in enumerate(comps)}
+        super().__init__(m, ext, rec, n)
+        prog, comps, cid = self.prog, self.comps, self.cid
         # slot layout: published outputs (contiguous per component), input buffers, external inputs
         out_slot, in_slot, pos = {}, {}, 0
         for c in comps:

@@ -529,17 +529,22 @@ def _merge_pushes(ops: list[tuple]) -> list[tuple]:
     return out
 
 
-class _Plan:
-    """Python execution of a `Program`: buffers, the generated loop source, chunked recording."""
+class PlanBase:
+    """What both executions of a run (Python `_Plan`, C `fastpath.FastPlan`) start from."""
 
     def __init__(self, m: Master, ext: dict, rec: list[str], n: int):
         self.m, self.n = m, n
-        prog = Program(m, ext, rec)
-        self.prog = prog
-        comps = prog.comps
-        self.comps = comps
-        cid = {c: i for i, c in enumerate(comps)}
-        self.cid = cid
+        self.prog = Program(m, ext, rec)
+        self.comps = self.prog.comps
+        self.cid = {c: i for i, c in enumerate(self.comps)}
+
+
+class _Plan(PlanBase):
+    """Python execution of a `Program`: buffers, the generated loop source, chunked recording."""
+
+    def __init__(self, m: Master, ext: dict, rec: list[str], n: int):
+        super().__init__(m, ext, rec, n)
+        prog, comps, cid = self.prog, self.comps, self.cid
         ns: dict[str, Any] = {"t0": m.t0, "h": m.step, "n": n, "_fault": self._fault, "_status": self._status,
                               "_diverged": self._diverged, "_sync_status": self._sync_status}
         self.ns = ns
