@@ -186,3 +186,26 @@ def test_slave_state_roundtrip_is_bit_identical():
 def test_unknown_integrator_is_named():
     with pytest.raises(InputError, match="rk4"):
         StructureSlave(integrator="rk4")
+
+
+def test_casadi_structure_fmu_equals_the_native_slave():
+    from lsffc_cosim.cosim.fmu_slave import FMUSlave
+    from lsffc_cosim.hybrid.structure_fmu import build_structure_fmu
+
+    fmu = FMUSlave(build_structure_fmu("case2"), "s")
+    nat = StructureSlave("n", "case2", integrator="exact")
+    rng = np.random.default_rng(2)
+    fmu.setup(0.0)
+    nat.setup(0.0)
+    dt = 1 / 4096
+    try:
+        for k in range(500):
+            u = [float(rng.standard_normal()), float(1e3 * rng.standard_normal())]
+            fmu.set(["ag", "f_e"], u)
+            nat.set(["ag", "f_e"], u)
+            fmu.step(k * dt, dt)
+            nat.step(k * dt, dt)
+        a, b = fmu.get(["x_t", "x1", "x2", "x3"]), nat.get(["x_t", "x1", "x2", "x3"])
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-15)
+    finally:
+        fmu.close()

@@ -54,6 +54,7 @@ class HybridSetup:
     fb_kp: float = 0.2                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
     fb_ki: float = 10.0
     divergence_factor: float = 20.0     # |x_t| beyond this many reference peaks: unstable
+    structure_fmu: bool = False         # the numerical substructure as its CasADi-generated FMU (exact ZOH)
 
     @property
     def dt(self) -> float:
@@ -125,7 +126,13 @@ def build(setup: HybridSetup, plant=None):
     if ag.size < 64:
         raise InputError(f"record {gm.name!r}: {ag.size} samples at {setup.fs} Hz is too short to evaluate")
     part = partition(setup.structure, Specimen())
-    structure = StructureSlave("structure", part, integrator=setup.integrator, dt=setup.dt)
+    if setup.structure_fmu:
+        from .structure_fmu import build_structure_fmu
+        if setup.integrator != "exact":
+            raise InputError("the structure FMU integrates with the exact ZOH map; use integrator='exact'")
+        structure = FMUSlave(build_structure_fmu(part), "structure")
+    else:
+        structure = StructureSlave("structure", part, integrator=setup.integrator, dt=setup.dt)
     daq = Sensors("daq", parameters={"seed": int(setup.seed), **({} if setup.noise else
                                                                    {"x_noise_std": 0.0, "f_noise_std": 0.0})})
     dac = Converter("dac")

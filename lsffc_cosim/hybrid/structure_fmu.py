@@ -1,0 +1,57 @@
+"""The numerical substructure as an FMU, generated from its equations in CasADi by the generic exporter.
+
+``MN x'' + CN x' + KN x = -M iota (scale ag) - e f_e`` is written once, symbolically; `lsffc_cosim.fmi.export`
+turns it into C, our FMI 2.0/3.0 wrapper and a zipped FMU (Co-Simulation with the exact zero-order-hold map, the
+same discretisation as the native slave's ``exact`` integrator; Model Exchange exposes the right-hand side).
+Variables: inputs ``ag`` (m/s^2), ``f_e`` (N); outputs ``x_t`` (m, the specimen DOF) and ``x1 .. xn`` (m); states
+``x1_state .. / v1_state ..``; parameter ``scale`` (ground-motion factor, default 1).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import casadi as ca
+
+from .partition import Partition, Specimen, partition
+
+
+def structure_spec(structure="case1", specimen: Specimen | None = Specimen()):
+    from ..fmi.spec import ModelSpec, Var
+
+    part = structure if isinstance(structure, Partition) else partition(structure, specimen)
+    n = part.n_dof
+    x = ca.SX.sym("x", n)
+    v = ca.SX.sym("v", n)
+    ag = ca.SX.sym("ag")
+    fe = ca.SX.sym("f_e")
+    scale = ca.SX.sym("scale")
+    MN, CN, KN = (ca.DM(a) for a in (part.MN, part.CN, part.KN))
+    load = ca.DM(part.ground_load) * (scale * ag) - ca.DM(part.e) * fe
+    acc = ca.solve(MN, load - ca.mtimes(CN, v) - ca.mtimes(KN, x))
+    s, u, p = ca.vertcat(x, v), ca.vertcat(ag, fe), ca.vertcat(scale)
+    ode = ca.Function("ode", [s, u, p], [ca.vertcat(v, acc)])
+    out = ca.Function("out", [s, u, p], [ca.vertcat(x[part.dof], x)])
+    states = [Var(f"x{i + 1}_state", 0.0, "m", f"floor {i + 1} displacement", nominal=1e-3) for i in range(n)]
+    states += [Var(f"v{i + 1}_state", 0.0, "m/s", f"floor {i + 1} velocity", nominal=1e-2) for i in range(n)]
+    inputs = [Var("ag", 0.0, "m/s2", "ground acceleration"),
+              Var("f_e", 0.0, "N", "force measured on the physical specimen")]
+    outputs = [Var("x_t", 0.0, "m", "target displacement at the specimen DOF")]
+    outputs += [Var(f"x{i + 1}", 0.0, "m", f"floor {i + 1} displacement") for i in range(n)]
+    params = [Var("scale", 1.0, "1", "ground-motion scale factor")]
+    name = f"structure_{part.full.name}" if part.full.name.isidentifier() else "structure"
+    return ModelSpec(name=name, states=states, inputs=inputs, outputs=outputs, parameters=params, output=out,
+                     ode=ode, exact_zoh=True, default_experiment=(0.0, 10.0, 1.0 / 4096),
+                     description=f"Numerical substructure of {part.full.name!r} ({n} DOF), specimen at DOF "
+                                 f"{part.dof + 1}; CS: exact zero-order-hold map.")
+
+
+def build_structure_fmu(structure="case1", specimen: Specimen | None = Specimen(), fmi: int = 2,
+                        out: str | os.PathLike | None = None) -> Path:
+    """Build (cached by content) the structure FMU; returns its path."""
+    from ..fmi.export import export_fmu
+
+    return export_fmu(structure_spec(structure, specimen), fmi=int(fmi), out=out)
+
+
+__all__ = ["structure_spec", "build_structure_fmu"]
