@@ -144,3 +144,11 @@ def test_find_logs(tmp_path):
     (tmp_path / "data14.csv").write_text("x")
     (tmp_path / "notes.csv").write_text("x")
     assert sorted(find_logs(tmp_path)) == [3, 14]
+
+
+def test_other_columns_are_kept_and_need_a_unit(tmp_path):
+    t, vr, vf, vc = _rows()
+    rows = np.column_stack([t, vr, vf, vc, 1.5 * vf])
+    log = read_log(_write(tmp_path, _csv(COLS + ["force"], UNITS + ["kN"], rows)))
+    np.testing.assert_allclose(log.extra["force"], 1.5 * vf, rtol=1e-8)
+    _expect(tmp_path, _csv(COLS + ["force"], UNITS + [""], rows), "column 'force'", "empty unit")
