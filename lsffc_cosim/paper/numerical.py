@@ -14,11 +14,13 @@ LS-SVM variants (each model is fitted once per variant; ``best`` picks which one
 * ``paper``:  RBF kernel, 100 stop operators of x, features [x, xdot, stops], hyper-parameters by CSA +
   Nelder-Mead (the paper's configuration).
 * ``linear``: the same features with the linear kernel.
-* further variants are listed in `VARIANTS` with their descriptions; the report names the best.
+* ``linear-lags5`` (best): linear kernel on [x, xdot, x(k-1)..x(k-5)], no stop operators.
+Details and tuning budgets in `VARIANTS`.
 
-Training samples: the LS-SVM trains on both training records (2 x 16-20k samples at 1 kHz), subsampled by a
-fixed stride to at most ``max_train_samples`` rows (the feature rows are computed on the full-rate record first,
-so stop-operator memory and derivatives are exact; only the regression sees fewer rows).
+Training samples: every model trains on both of its training records (2 x 16-20k samples at 1 kHz); the feature
+rows are computed on the full-rate records (stop-operator memory, derivatives and lags exact), the hyper-parameter
+search sees every k-th row (``tune_max_samples``), the final fit all rows (primal for the linear kernel, Nystrom
+for RBF); see `VARIANTS`.
 
 Summary schema (``summary.json``)::
 
@@ -45,14 +47,24 @@ from . import report
 from .metrics import max_steady_ne_pct, normalized_error
 from .protocols import CHIRP, DT, PAPER_TABLE3, PAPER_TABLE3_MEAN, TABLE1, TABLE2, Protocol
 
-#: LS-SVM variants: InverseHysteresisModel keyword arguments + a description for the report
+#: LS-SVM variants: InverseHysteresisModel keyword arguments + a description for the report. Tuning budgets
+#: (``tune_max_samples``: every k-th feature row for the CSA + Nelder-Mead search; ``n_components``: Nystrom
+#: prototypes of the final RBF fit on all rows) keep the whole study within 3 minutes on 2 cores.
 VARIANTS: dict[str, dict] = {
-    "paper": {"kwargs": {"n_operators": 100, "kernel": "rbf", "tune": True},
-              "description": "paper configuration: RBF kernel, 100 stop operators, [x, xdot, stops], CSA + Nelder-Mead"},
-    "linear": {"kwargs": {"n_operators": 100, "kernel": "linear", "tune": True},
-               "description": "linear kernel, 100 stop operators, [x, xdot, stops]"},
+    "paper": {"kwargs": {"n_operators": 100, "kernel": "rbf", "tune": True, "cost": "cv", "folds": 10,
+                         "tune_max_samples": 500, "n_components": 400, "prototypes": "random"},
+              "description": "the paper's configuration: RBF kernel, 100 stop operators, features [x, xdot, stops], "
+                             "gamma and sigma2 by CSA + Nelder-Mead on 10-fold blocked CV (500 subsampled rows), "
+                             "final fit Nystrom with 400 random prototypes on all rows"},
+    "linear": {"kwargs": {"n_operators": 100, "kernel": "linear", "tune": True, "cost": "loo"},
+               "description": "linear kernel, 100 stop operators, features [x, xdot, stops], gamma by CSA + "
+                              "Nelder-Mead on the exact leave-one-out error (primal, all rows)"},
+    "linear-lags5": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 5, "tune": True, "cost": "loo"},
+                     "description": "linear kernel, no stop operators, features [x, xdot, x(k-1)..x(k-5)], gamma by "
+                                    "CSA + Nelder-Mead on the exact leave-one-out error: the lags let the model form "
+                                    "the higher derivatives of the (linear) plant's inverse"},
 }
-BEST_VARIANT = "paper"
+BEST_VARIANT = "linear-lags5"
 
 
 @dataclass
@@ -67,7 +79,6 @@ class StudyConfig:
     untrained: Protocol | None = CHIRP
     variants: dict = field(default_factory=lambda: {k: dict(v) for k, v in VARIANTS.items()})
     best_variant: str = BEST_VARIANT
-    max_train_samples: int = 4000
     pidf_max_evaluations: int = 600
     seed: int = 0
 
@@ -83,40 +94,25 @@ class StudyConfig:
                 "duration_s": self.untrained.duration,
                 "steady_start_s": self.untrained.skip_cycles * self.untrained.period},
             "models": {m: {"train": list(s.train), "test": list(s.test)} for m, s in self.models.items()},
-            "max_train_samples": self.max_train_samples, "seed": self.seed,
+            "seed": self.seed,
         }
 
 
 def quick_config() -> StudyConfig:
-    """Reduced configuration (``--quick``): shorter records, 20 stop operators, no CSA tuning."""
-    protos = {}
-    for n, p in TABLE1.items():
-        protos[n] = p.shortened(14.0 if p.kind == "ramp-sine" else 3.2 * p.period)
-    variants = {
-        "paper": {"kwargs": {"n_operators": 20, "kernel": "rbf", "tune": False},
-                  "description": "RBF kernel, 20 stop operators, fixed hyper-parameters (quick)"},
-        "linear": {"kwargs": {"n_operators": 20, "kernel": "linear", "tune": False},
-                   "description": "linear kernel, 20 stop operators (quick)"},
-    }
+    """Reduced configuration (``--quick``): records of about 3 periods, 20 stop operators, small tuning budgets."""
+    protos = {n: p.shortened(14.0 if p.kind == "ramp-sine" else round(3.2 * p.period, 3)) for n, p in TABLE1.items()}
+    variants = {k: {"kwargs": dict(v["kwargs"]), "description": v["description"] + " (quick: 20 stop operators)"}
+                for k, v in VARIANTS.items()}
+    for v in variants.values():
+        if v["kwargs"].get("n_operators"):
+            v["kwargs"]["n_operators"] = 20
+        if v["kwargs"]["kernel"] == "rbf":
+            v["kwargs"].update(tune_max_samples=300, n_components=200)
     return StudyConfig(protocols=protos, untrained=CHIRP.shortened(10.0), variants=variants,
-                       max_train_samples=1500, pidf_max_evaluations=200)
+                       pidf_max_evaluations=200)
 
 
 # -- co-simulation runs ----------------------------------------------------------------------------------
-
-def _sampled(t: np.ndarray, values: np.ndarray):
-    """Input function for the master: the sample at the nearest grid time (the master asks exactly at grid times,
-    so this is the zero-order hold of the record without floating-point edge effects)."""
-    t = np.asarray(t, float)
-    values = np.asarray(values, float)
-    t0, h = float(t[0]), float(t[1] - t[0])
-
-    def f(tq):
-        k = np.clip(np.rint((np.asarray(tq, float) - t0) / h).astype(int), 0, values.size - 1)
-        return values[k]
-
-    return f
-
 
 class Runner:
     """Runs the three loops of Fig. 5/7 through the master with a fresh plant FMU slave per run."""
@@ -153,24 +149,21 @@ class Runner:
 
         slaves = {"pidf": PIDF("pidf", params), "plant": self._plant()}
         conns = [("plant.x", "pidf.x"), ("pidf.u", "plant.u_valve")]
-        tt, rec = self._run(slaves, conns, t[-1], {"pidf.x_ref": _sampled(t, x_ref)}, ["plant.x", "pidf.u"])
+        tt, rec = self._run(slaves, conns, t[-1], {"pidf.x_ref": x_ref}, ["plant.x", "pidf.u"])
         return _check_grid(t, tt, rec["plant.x"], "PIDF run"), rec["pidf.u"]
 
     def feedforward(self, model, t: np.ndarray, x_ref: np.ndarray):
-        """Predicted voltage -> plant. Through the FeedForwardController slave when it exists, else the model's
-        batch prediction as a master input table (the same numbers: streaming and batch are bit-identical)."""
-        try:
-            from ..control.feedforward import FeedForwardController
-        except ImportError:
-            FeedForwardController = None
-        if FeedForwardController is not None:
-            slaves = {"ff": FeedForwardController(model, name="ff"), "plant": self._plant()}
-            conns = [("ff.u", "plant.u_valve")]
-            tt, rec = self._run(slaves, conns, t[-1], {"ff.x_des": _sampled(t, x_ref)}, ["plant.x", "ff.u"])
-            return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), rec["ff.u"]
-        v = model.predict(x_ref, self.dt)
-        tt, rec = self._run({"plant": self._plant()}, [], t[-1], {"plant.u_valve": _sampled(t, v)}, ["plant.x"])
-        return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), v
+        """Predicted voltage -> plant, through the FeedForwardController slave (input x_des, output u).
+        Returns (x, u, notes): ``notes`` are the controller's warnings (x_des outside the training range)."""
+        from ..control.feedforward import FeedForwardController
+
+        notes: list[str] = []
+        ff = FeedForwardController(model, name="ff")
+        ff.on_warning = notes.append
+        slaves = {"ff": ff, "plant": self._plant()}
+        conns = [("ff.u", "plant.u_valve")]
+        tt, rec = self._run(slaves, conns, t[-1], {"ff.x_des": x_ref}, ["plant.x", "ff.u"])
+        return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), rec["ff.u"], notes
 
 
 def _check_grid(t, tt, x, what):
@@ -183,23 +176,12 @@ def _check_grid(t, tt, x, what):
 
 # -- the study -------------------------------------------------------------------------------------------
 
-def _fit_model(kwargs: dict, segments, dt: float, max_rows: int, seed: int):
+def _fit_model(kwargs: dict, segments, dt: float, seed: int):
     from ..learning.inverse import InverseHysteresisModel
 
-    kw = dict(kwargs)
-    model = InverseHysteresisModel(**kw, random_state=seed, max_train_samples=max_rows) \
-        if _accepts(InverseHysteresisModel, ("random_state", "max_train_samples")) else InverseHysteresisModel(**kw)
-    xs = [s[0] for s in segments]
-    vs = [s[1] for s in segments]
-    model.fit(xs, vs, dt)
+    model = InverseHysteresisModel(**kwargs, random_state=seed)
+    model.fit([x for x, _ in segments], [v for _, v in segments], dt)
     return model
-
-
-def _accepts(cls, names) -> bool:
-    import inspect
-
-    params = inspect.signature(cls.__init__).parameters
-    return all(n in params for n in names)
 
 
 def _ne_metrics(protocol: Protocol, t, x_ref, x):
@@ -211,7 +193,12 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     t_start = time.perf_counter()
     cfg = config or (quick_config() if quick else StudyConfig())
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     if cfg.best_variant not in cfg.variants:
         raise InputError(f"best_variant {cfg.best_variant!r} is not one of the variants {sorted(cfg.variants)}")
     say = (lambda m: log(f"[paper numerical] {m}", progress))
@@ -257,19 +244,21 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     # 3. LS-SVM models x variants: fit, then feed-forward runs
     ff: dict[tuple[str, int, int | str], np.ndarray] = {}
     variant_info = {}
+    extrapolated: list[dict] = []
     for vname, vspec in cfg.variants.items():
         fit_s = 0.0
         for m, spec in cfg.models.items():
             say(f"step 3/4 LS-SVM {vname}: fitting model {m} on Data #{', #'.join(map(str, spec.train))}")
             t0 = time.perf_counter()
             segs = [(data[n][2], data[n][1]) for n in spec.train]
-            model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.max_train_samples, cfg.seed)
+            model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.seed)
             fit_s += time.perf_counter() - t0
-            for n in spec.test:
-                t, _, x_ref = data[n]
-                ff[(vname, m, n)] = runner.feedforward(model, t, x_ref)[0]
-            if chirp is not None:
-                ff[(vname, m, "chirp")] = runner.feedforward(model, chirp[0], chirp[2])[0]
+            runs = [(n, data[n]) for n in spec.test] + ([("chirp", chirp)] if chirp is not None else [])
+            for n, (t, _, x_ref) in runs:
+                ff[(vname, m, n)], _, notes = runner.feedforward(model, t, x_ref)
+                if notes:
+                    extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
+                                         "first": notes[0]})
             say(f"        model {m} ({vname}) done")
         variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
                                "fit_s": round(fit_s, 2)}
@@ -311,6 +300,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
         "rows": rows, "means": means, "untrained": untrained,
         "variants": variant_info, "best_variant": cfg.best_variant,
+        "out_of_training_range": extrapolated,
         "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
         "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick)},
         "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
@@ -339,6 +329,7 @@ def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp)
             t, _, x_ref = data[n]
             panels.append({"label": f"{p.label}: {p.equation}", "t": t,
                            "ne_pid": normalized_error(x_ref, pid[n]), "ne_lssvm": normalized_error(x_ref, ff[(v, m, n)]),
+                           "lssvm_label": f"LS-SVM feed-forward ({v})", "extra": _extra(cfg, ff, m, n, x_ref),
                            "steady_start": p.skip_cycles * p.period})
         name = FIGURE_NAMES.get(m, f"fig_model{m}.png")
         report.plot_ne_figure(out / name, f"Normalized error of Model {m} (LS-SVM {v}) and the PIDF", panels)
@@ -346,5 +337,13 @@ def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp)
         t, _, x_ref = chirp
         panels = [{"label": f"Model {m} on {cfg.untrained.label}", "t": t,
                    "ne_pid": normalized_error(x_ref, pid_chirp), "ne_lssvm": normalized_error(x_ref, ff[(v, m, "chirp")]),
+                   "lssvm_label": f"LS-SVM feed-forward ({v})", "extra": _extra(cfg, ff, m, "chirp", x_ref),
                    "steady_start": cfg.untrained.skip_cycles * cfg.untrained.period} for m in cfg.models]
         report.plot_ne_figure(out / "fig_untrained_chirp.png", "Excitation none of the models was trained on", panels)
+
+
+def _extra(cfg: StudyConfig, ff, m, n, x_ref):
+    """The paper configuration as a dashed trace beside the best variant (when they differ)."""
+    if cfg.best_variant == "paper" or "paper" not in cfg.variants:
+        return []
+    return [("LS-SVM feed-forward (paper configuration)", normalized_error(x_ref, ff[("paper", m, n)]))]

@@ -93,6 +93,13 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         for r in untrained:
             lines.append(f"| {r['model']} | " + " | ".join(_fmt(r.get(k)) for k, _ in ucols) + " |")
         lines.append("")
+    oor = summary.get("out_of_training_range", [])
+    if oor:
+        lines.append("The desired displacement left the model's training range (the model extrapolates) in: " +
+                     "; ".join(f"{o['variant']} model {o['model']} on "
+                               f"{'Data #' + str(o['test']) if isinstance(o['test'], int) else o['test']}"
+                               for o in oor) + ".")
+        lines.append("")
     if "pidf" in summary:
         p = summary["pidf"]["parameters"]
         lines.append("PIDF gains (" + summary["pidf"].get("method", "") + "): " +
@@ -129,7 +136,8 @@ def _jsonable(v):
 def plot_ne_figure(path: Path, title: str, panels: list[dict]) -> Path:
     """One figure in the style of the paper's Figs. 8-10: normalized error (%) against time, PID vs LS-SVM.
 
-    ``panels``: ``{"label", "t", "ne_pid", "ne_lssvm", "steady_start"}`` (NE as fractions).
+    ``panels``: ``{"label", "t", "ne_pid", "ne_lssvm", "steady_start"}`` (NE as fractions), optionally
+    ``"lssvm_label"`` and ``"extra": [(label, ne), ...]`` (further dashed traces, e.g. other LS-SVM variants).
     """
     import matplotlib
 
@@ -140,7 +148,14 @@ def plot_ne_figure(path: Path, title: str, panels: list[dict]) -> Path:
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.6 * n), squeeze=False)
     for ax, p in zip(axes[:, 0], panels):
         ax.plot(p["t"], 100 * np.asarray(p["ne_pid"]), lw=0.9, label="PID-controlled")
-        ax.plot(p["t"], 100 * np.asarray(p["ne_lssvm"]), lw=0.9, label="LS-SVM feed-forward")
+        ax.plot(p["t"], 100 * np.asarray(p["ne_lssvm"]), lw=0.9, label=p.get("lssvm_label", "LS-SVM feed-forward"))
+        main = max(np.max(np.abs(p["ne_pid"])), np.max(np.abs(p["ne_lssvm"])), 1e-12) * 100
+        for label, ne in p.get("extra", []):
+            ne = 100 * np.asarray(ne)
+            off = np.max(np.abs(ne)) > 1.3 * main
+            ax.plot(p["t"], np.clip(ne, -1.3 * main, 1.3 * main), lw=0.8, ls="--",
+                    label=label + (" (clipped, off scale)" if off else ""))
+        ax.set_ylim(-1.35 * main, 1.35 * main)
         if p.get("steady_start") is not None:
             ax.axvline(p["steady_start"], color="0.5", ls=":", lw=0.8, label="steady state from")
         ax.set_title(p["label"], fontsize=9)

@@ -1,0 +1,108 @@
+"""End to end on a reduced configuration: protocols -> actuator FMU -> PIDF / LS-SVM feed-forward -> report files.
+
+The PIDF numbers of the report are checked against an independent computation (exact ZOH discretisation of the
+plant's linearisation with scipy, the tuned gains, the discrete PIDF recursion), so they must come from the real
+pipeline; LS-SVM numbers are checked for being finite, distinct per variant and consistent across the outputs.
+"""
+import csv
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from lsffc_cosim.paper.metrics import max_steady_ne_pct
+from lsffc_cosim.paper.numerical import StudyConfig, run_numerical_study
+from lsffc_cosim.paper.protocols import CHIRP, TABLE1, TABLE2
+
+pytestmark = pytest.mark.slow
+
+
+def _reduced_config():
+    durations = {"ramp-sine": 4.0, "sine": 3.0}
+    protos = {n: replace(p, duration=durations[p.kind] if p.omega < 6 else 2.5, skip_cycles=0.4)
+              for n, p in TABLE1.items()}
+    variants = {
+        "paper": {"kwargs": {"n_operators": 5, "kernel": "rbf", "tune": True, "tune_max_samples": 120,
+                             "n_components": 40, "prototypes": "random"}, "description": "reduced RBF"},
+        "linear-lags5": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 5, "tune": True, "cost": "loo"},
+                         "description": "linear, lags"},
+    }
+    return StudyConfig(protocols=protos, models=dict(TABLE2), untrained=replace(CHIRP, duration=3.0, skip_cycles=0.2),
+                       variants=variants, best_variant="linear-lags5", pidf_max_evaluations=40)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper-numerical")
+    cfg = _reduced_config()
+    summary = run_numerical_study(out, progress=False, config=cfg)
+    return out, cfg, summary
+
+
+def test_files_and_schema(study):
+    out, cfg, summary = study
+    for name in ("table3.md", "table3.csv", "summary.json", "fig8_model1.png", "fig9_model2.png",
+                 "fig10_model3.png", "fig_untrained_chirp.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert not list(out.glob("*.tmp*"))
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["rows"] == summary["rows"]
+    pairs = [(r["model"], r["test"]) for r in summary["rows"]]
+    assert pairs == [(1, 2), (1, 3), (1, 4), (2, 8), (2, 9), (3, 12), (3, 13)]
+    for r in summary["rows"]:
+        for k in ("pid_max_steady_ne_pct", "lssvm_max_steady_ne_pct", "lssvm_paper_max_steady_ne_pct"):
+            assert isinstance(r[k], float) and math.isfinite(r[k]) and r[k] > 0, (k, r)
+        assert r["lssvm_max_steady_ne_pct"] == r["lssvm_linear-lags5_max_steady_ne_pct"]
+        assert r["lssvm_paper_max_steady_ne_pct"] != r["lssvm_max_steady_ne_pct"]
+    assert summary["rows"][0]["paper_lssvm_max_steady_ne_pct"] == 0.51
+    assert set(summary["means"]) == {"1", "2", "3"}
+    m2 = [r["pid_max_steady_ne_pct"] for r in summary["rows"] if r["model"] == 2]
+    assert math.isclose(summary["means"]["2"]["pid_max_steady_ne_pct"], sum(m2) / 2)
+    assert [u["model"] for u in summary["untrained"]] == [1, 2, 3]
+    assert summary["elapsed_s"] > 0 and "pidf" in summary and summary["pidf"]["parameters"]["kp"] > 0
+    # the CSV holds the same numbers
+    with open(out / "table3.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert float(rows[3]["lssvm_max_steady_ne_pct"]) == summary["rows"][3]["lssvm_max_steady_ne_pct"]
+    assert rows[-1]["test"] == "mean"
+    md = (out / "table3.md").read_text()
+    assert "| 3 | Data #13 |" in md and "chirp" in md
+
+
+def test_pid_numbers_match_an_independent_computation(study):
+    out, cfg, summary = study
+    from lsffc_cosim.plant.model import linear_state_space
+    from lsffc_cosim.plant.params import load_params
+
+    A, B, C, D = (np.asarray(m, float) for m in linear_state_space(load_params("sharghi2020"), inner_loop=False))
+    h = cfg.dt
+    Ap, Bp, Cp, _, _ = signal.cont2discrete((A, B[:, 1:2], C[0:1], D[0:1, 1:2]), h, method="zoh")
+    gains = summary["pidf"]["parameters"]
+    a = math.exp(-h / gains["tf"])
+    for row in summary["rows"][3:5] + summary["rows"][5:6]:
+        p = cfg.protocols[row["test"]]
+        t = p.time(h)
+        v = p.voltage(t)
+        # open loop reference (x recorded at t_k, before the step with v_k)
+        z = np.zeros(A.shape[0])
+        x_ref = np.empty(t.size)
+        for k in range(t.size):
+            x_ref[k] = (Cp @ z)[0]
+            z = Ap @ z + Bp[:, 0] * v[k]
+        # PIDF loop, written out from the documented difference equations
+        z = np.zeros(A.shape[0])
+        qi = qe = qr = 0.0
+        x = np.empty(t.size)
+        for k in range(t.size):
+            x[k] = (Cp @ z)[0]
+            r = x_ref[k]
+            e = r - x[k]
+            u = (gains["kp"] * e + gains["ki"] * qi + gains["kd"] * (e - qe) / gains["tf"]
+                 + gains["kf"] * (r - qr) / gains["tf"] + gains["kr"] * r)
+            qi, qe, qr = qi + h * e, a * qe + (1 - a) * e, a * qr + (1 - a) * r
+            z = Ap @ z + Bp[:, 0] * u
+        expected = max_steady_ne_pct(t, x_ref, x, p.period, p.skip_cycles)
+        assert row["pid_max_steady_ne_pct"] == pytest.approx(expected, rel=1e-4), row
