@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-_BLOCK = 2048  # time samples per scan block: bounds memory at n_operators * _BLOCK * a few float64 arrays
+_BLOCK = 512  # time samples per scan block: keeps the n_operators x _BLOCK work arrays in cache
 
 
 def _as_signal(x, name="x") -> np.ndarray:
@@ -45,28 +45,44 @@ def _as_thresholds(r) -> tuple[np.ndarray, bool]:
     return r_arr, scalar
 
 
+def _compose_scan(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive prefix composition of the clamps (lo, hi) along the last axis (Hillis-Steele, in log2 passes).
+
+    Entry k becomes the clamp equal to applying clamps 0..k in order; only min/max, so values stay exact.
+    """
+    m = lo.shape[-1]
+    lo2, hi2 = np.empty_like(lo), np.empty_like(hi)     # double buffers: pass k reads (lo, hi), writes (lo2, hi2)
+    d = 1
+    while d < m:
+        l2, u2 = lo[..., d:], hi[..., d:]              # later clamp (k), composed after the earlier one (k - d)
+        lo2[..., :d] = lo[..., :d]
+        hi2[..., :d] = hi[..., :d]
+        a, b = lo2[..., d:], hi2[..., d:]
+        np.maximum(lo[..., :-d], l2, out=a)
+        np.minimum(a, u2, out=a)
+        np.maximum(hi[..., :-d], l2, out=b)
+        np.minimum(b, u2, out=b)
+        lo, lo2, hi, hi2 = lo2, lo, hi2, hi
+        d *= 2
+    return lo, hi
+
+
 def _play_scan(x: np.ndarray, r: np.ndarray, p0: np.ndarray) -> np.ndarray:
-    """Play outputs, shape (len(r), len(x)), starting from play state p0 (len(r),)."""
+    """Play outputs, shape (len(r), len(x)), starting from play state p0 (len(r),).
+
+    Time goes in cache-sized blocks of _BLOCK samples; inside a block one prefix scan composes the clamps, the
+    state entering the block is applied with one more clamp and carried to the next block.
+    """
     n, N = r.shape[0], x.shape[0]
     out = np.empty((n, N))
     p = p0.astype(float, copy=True)
     for start in range(0, N, _BLOCK):
         xb = x[start:start + _BLOCK]
-        lo = xb[None, :] - r[:, None]
-        hi = xb[None, :] + r[:, None]
-        m = xb.shape[0]
-        d = 1
-        while d < m:
-            # compose clamp at k (applied later) with the accumulated clamp at k - d (applied earlier)
-            l2, u2 = lo[:, d:], hi[:, d:]
-            new_lo = np.minimum(np.maximum(lo[:, :-d], l2), u2)
-            new_hi = np.minimum(np.maximum(hi[:, :-d], l2), u2)
-            lo = np.concatenate([lo[:, :d], new_lo], axis=1)
-            hi = np.concatenate([hi[:, :d], new_hi], axis=1)
-            d *= 2
-        pb = np.minimum(np.maximum(p[:, None], lo), hi)
-        out[:, start:start + m] = pb
-        p = pb[:, -1]
+        lo, hi = _compose_scan(xb[None, :] - r[:, None], xb[None, :] + r[:, None])
+        pb = out[:, start:start + xb.shape[0]]
+        np.maximum(p[:, None], lo, out=pb)
+        np.minimum(pb, hi, out=pb)
+        p = pb[:, -1].copy()
     return out
 
 
