@@ -209,3 +209,12 @@ def test_casadi_structure_fmu_equals_the_native_slave():
         assert np.allclose(a, b, rtol=1e-9, atol=1e-15)
     finally:
         fmu.close()
+
+
+def test_registry_builds_the_structure_slave():
+    from lsffc_cosim.cosim.registry import make_slave
+
+    s = make_slave("structure", "st", {"structure": "case2", "integrator": "alpha-os", "alpha": -0.1})
+    assert isinstance(s, StructureSlave) and s.integrator == "alpha-os"
+    with pytest.raises(InputError, match="bogus"):
+        make_slave("structure", "st", {"bogus": 1})

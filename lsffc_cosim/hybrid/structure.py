@@ -47,6 +47,23 @@ class StructureSlave(Slave):
         self._matrix(self.dt)  # validates the integrator choice now, not at the first step
         super().__init__(name)
 
+    @classmethod
+    def from_scenario(cls, name: str, parameters: dict | None = None) -> "StructureSlave":
+        """Scenario form (registry name ``structure``): parameters ``structure`` (case name or JSON path),
+        ``integrator``, ``dt``, ``alpha``, specimen ``m_e``, ``k_e``, ``zeta_e``, ``dof`` and ``specimen`` (false:
+        no physical part, the whole structure is numerical)."""
+        p = dict(parameters or {})
+        spec_keys = {k: p.pop(k) for k in ("m_e", "k_e", "zeta_e", "dof") if k in p}
+        use_spec = p.pop("specimen", True)
+        structure = p.pop("structure", "case1")
+        integrator = p.pop("integrator", "exact")
+        dt = float(p.pop("dt", DEFAULT_DT))
+        opts = {k: p.pop(k) for k in ("alpha", "gamma") if k in p}
+        if p:
+            raise InputError(f"{name}: unknown structure parameter(s) {', '.join(sorted(p))}")
+        spec = Specimen(**spec_keys) if use_spec else None
+        return cls(name, structure, specimen=spec, integrator=integrator, dt=dt, **opts)
+
     def _matrix(self, h: float) -> np.ndarray:
         T = self._cache.get(h)
         if T is None:
