@@ -85,3 +85,15 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, argv, msg):
     if msg:
         assert msg in capsys.readouterr().err
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_user_slave_as_controller_equals_the_builtin():
+    from lsffc_cosim.control.benchmark import PolyExtrapolation
+
+    builtin = simulate(HybridSetup(controller="poly", duration=6.5))
+    by_name = simulate(HybridSetup(controller="lsffc_cosim.control.benchmark:PolyExtrapolation", duration=6.5))
+    obj = simulate(HybridSetup(controller=PolyExtrapolation("mine"), duration=6.5))
+    assert by_name.J == builtin.J and obj.J == builtin.J
+    with pytest.raises(ValueError, match="x_t"):
+        from lsffc_cosim.hybrid.physical import Converter
+        simulate(HybridSetup(controller=Converter("c"), duration=6.5))
