@@ -64,7 +64,7 @@ class InverseHysteresisModel:
                  prototypes="renyi", derivative_cutoff_hz=None, stop_inputs=("x",), extra_derivative=False,
                  extra_names=None, cost="cv", folds=10, blocked=True, tune_method="csa+simplex",
                  tune_max_samples=1000, max_train_samples=None, standardize=True, clip_output=True,
-                 clip_margin=0.0, random_state=None):
+                 clip_margin=0.0, random_state=None, verbose=False):
         self.n_operators = n_operators
         self.kernel = kernel
         self.derivative = derivative
@@ -92,11 +92,12 @@ class InverseHysteresisModel:
         self.clip_output = clip_output
         self.clip_margin = clip_margin
         self.random_state = random_state
+        self.verbose = verbose
 
     _PARAMS = ("n_operators", "kernel", "derivative", "lags", "tune", "gamma", "sigma2", "degree", "coef0",
                "solver", "n_components", "max_dual_samples", "prototypes", "derivative_cutoff_hz", "stop_inputs",
                "extra_derivative", "extra_names", "cost", "folds", "blocked", "tune_method", "tune_max_samples",
-               "max_train_samples", "standardize", "clip_output", "clip_margin", "random_state")
+               "max_train_samples", "standardize", "clip_output", "clip_margin", "random_state", "verbose")
 
     def get_params(self, deep=False):
         return {p: getattr(self, p) for p in self._PARAMS}
@@ -186,7 +187,7 @@ class InverseHysteresisModel:
             probe = est.__class__(**{**est.get_params(), "solver": "primal" if solver == "primal" else "dual"})
             tuned, hist = tune_fn(probe, F[rows], V[rows], cost=self.cost, folds=self.folds,
                                   blocked=self.blocked, method=self.tune_method, random_state=self.random_state,
-                                  refit=False)
+                                  refit=False, verbose=self.verbose)
             est.set_params(gamma=hist["best_params"]["gamma"], sigma2=hist["best_params"].get("sigma2", sigma2))
             self.tuning_ = {"cost": self.cost, "best_cost": float(hist["best_cost"]),
                             "n_evaluations": int(len(hist["history"])), "gamma": float(est.gamma),

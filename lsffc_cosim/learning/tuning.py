@@ -30,6 +30,7 @@ import scipy.linalg as sla
 from scipy.optimize import minimize
 from sklearn.base import clone
 
+from ..progress import Progress
 from .csa import csa
 from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
 from .lssvr import LSSVR, blas_single_thread, select_prototypes
@@ -153,13 +154,13 @@ def _grid(objective, dim):
 
 
 def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simplex", random_state=None,
-         refit=True, csa_options=None, simplex_options=None):
+         refit=True, csa_options=None, simplex_options=None, verbose=False):
     """Tune ``gamma`` (and ``sigma2`` for RBF) of an `LSSVR`; see the module docstring.
 
     Returns ``(estimator, history)``: a clone refitted on (X, y) with the best parameters (unfitted clone if
     ``refit=False``) and a dict with ``best_params``, ``best_cost`` (original y units), ``history`` (list of
     dicts ``{"gamma", "sigma2", "cost", "stage"}`` in evaluation order), ``cost``, ``folds``, ``blocked``,
-    ``method``, ``solver``.
+    ``method``, ``solver``. ``verbose`` shows a progress line on stderr (`lsffc_cosim.progress`).
     """
     if not isinstance(estimator, LSSVR):
         raise ValueError(f"estimator must be an LSSVR, got {type(estimator).__name__}")
@@ -211,6 +212,10 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
     scale = float(np.mean(yscale2))
     history = []
     cache = {}
+    copt = dict(csa_options or {})
+    n_csa = copt.get("n_particles", 5) * (1 + copt.get("ft_steps", 20) * max(1, math.ceil(
+        copt.get("fe_max", 40) / copt.get("ft_steps", 20) / copt.get("n_particles", 5))))
+    bar = Progress(98 if method == "grid" else n_csa + 25, f"tune ({cost}, N={N})", enabled=verbose)
 
     def objective(logp, stage):
         logp = np.clip(np.asarray(logp, dtype=float), -50.0, 50.0)
@@ -230,13 +235,13 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         history.append({"gamma": math.exp(logp[0]),
                         "sigma2": math.exp(logp[1]) if tune_sigma else float(est.sigma2),
                         "cost": val, "stage": stage})
+        bar.update(len(history), f"best {min(h['cost'] for h in history):.4g}")
         return val
 
     with np.errstate(all="ignore"), blas_single_thread(N):
         if method == "grid":
             best_x, best_f = _grid(lambda p: objective(p, "grid"), dim)
         else:
-            copt = dict(csa_options or {})
             best_x, best_f, _ = csa(lambda p: objective(p, "csa"), dim, random_state=rng, **copt)
             if best_f != 0.0:
                 sopt = {"delta": 1.2, "maxiter": 15, "maxfev": 25, "xatol": 1e-6, "fatol": 1e-6}
@@ -248,6 +253,7 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
                                         "fatol": sopt["fatol"]})
                 if res.fun <= best_f:
                     best_x, best_f = np.clip(res.x, -50, 50), float(res.fun)
+    bar.close(f"best {best_f:.4g}")
     best = {"gamma": math.exp(best_x[0])}
     if tune_sigma:
         best["sigma2"] = math.exp(best_x[1])
