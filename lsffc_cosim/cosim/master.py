@@ -549,6 +549,12 @@ class _Plan(PlanBase):
                               "_diverged": self._diverged, "_sync_status": self._sync_status}
         self.ns = ns
         self.bufs = {}
+        # native slaves whose published outputs always sit in slave.values (base-class get, or declared
+        # live_values): read there directly, no pull. Not under Jacobi or multirate, where a consumer must see
+        # the values as they were read (a snapshot), nor inside iterated loops.
+        in_loop = {c for op in prog.A if op[1] == "loop" for _, c, _ in op[3]}
+        self.live = {c for c in comps if not prog.jacobi and prog.rate[c] == 1 and c not in in_loop
+                     and _live_values(m.slaves[c])}
         for c in comps:
             s = m.slaves[c]
             ins, outs = prog.ins[c], prog.outs[c]
@@ -558,6 +564,8 @@ class _Plan(PlanBase):
                 ib, push, ob, pull = _native_buffers(s, ins, outs)
             i = cid[c]
             ns[f"ib{i}"], ns[f"push{i}"], ns[f"ob{i}"], ns[f"pull{i}"] = ib, push, ob, pull
+            if c in self.live:
+                ns[f"V{i}"] = s.values
             if hasattr(s, "bind_step"):
                 ns[f"step{i}"], fmu_status = s.bind_step(), True
             elif c in prog.deferred:
@@ -575,14 +583,21 @@ class _Plan(PlanBase):
         for j, key in enumerate(prog.ext_keys):
             ns[f"X{j}"] = ext[key]
         for j, (key, sc, oi, order, lagged) in enumerate(prog.extrapolated):
-            ns[f"EX{j}"] = _Extrapolator(order, ns[f"ob{cid[sc]}"], oi, prog.rate[sc], lagged, m.t0, m.step)
+            buf, idx = (m.slaves[sc].values, prog.outs[sc][oi]) if sc in self.live else (ns[f"ob{cid[sc]}"], oi)
+            ns[f"EX{j}"] = _Extrapolator(order, buf, idx, prog.rate[sc], lagged, m.t0, m.step)
+
+        def out_expr(c, j):
+            return f"V{cid[c]}[{prog.outs[c][j]!r}]" if c in self.live else f"ob{cid[c]}[{j}]"
 
         def src_expr(src):
             if src[0] == "ext":
                 return f"X{src[1]}[k]"
             if src[0] == "ex":
                 return f"EX{src[1]}(k, t)"
-            return f"ob{cid[src[1]]}[{src[2]}]"
+            return out_expr(src[1], src[2])
+
+        def pull_lines(c):
+            return [] if c in self.live or not prog.outs[c] else [f"pull{cid[c]}()"]
 
         def guarded(guard, lines):
             if guard == 0:
@@ -609,12 +624,12 @@ class _Plan(PlanBase):
                 elif op == "push":
                     body = [f"push{i}()"]
                 elif op == "pull":
-                    body = [f"pull{i}()"]
+                    body = pull_lines(c)
                 elif op == "xchg":
                     if f"xchg{i}" in ns:
                         body = [f"st = xchg{i}()", f"if st: _sync_status({i}, t, st)"]
                     else:
-                        body = [f"push{i}()", f"pull{i}()"]
+                        body = [f"push{i}()"] + pull_lines(c)
                 elif op == "sync":
                     if f"sync{i}" in ns:
                         body = [f"st = sync{i}(t, h)", f"if st: _sync_status({i}, t, st)"]
@@ -624,7 +639,7 @@ class _Plan(PlanBase):
                             body += [f"st = step{i}(t, h)", f"if st > 1: _status({i}, t, st)"]
                         else:
                             body += [f"try: step{i}(t, h)", f"except Exception as e: _fault({i}, t, e)"]
-                        body += [f"pull{i}()"] if prog.outs[c] else []
+                        body += pull_lines(c)
                 else:  # step
                     r = payload
                     hh = "h" if r == 1 else f"(h * {r} if k + {r} <= n else h * (n - k))"
@@ -633,12 +648,13 @@ class _Plan(PlanBase):
                         body = [f"st = {call}", f"if st > 1: _status({i}, t, st)"]
                     else:
                         body = [f"try: {call}", f"except Exception as e: _fault({i}, t, e)"]
-                out += guarded(guard, body)
+                if body:
+                    out += guarded(guard, body)
             return out
 
         def rec_expr(src):
             kind, c, i = src
-            return f"ib{cid[c]}[{i}]" if kind == "in" else f"ob{cid[c]}[{i}]"
+            return f"ib{cid[c]}[{i}]" if kind == "in" else out_expr(c, i)
 
         A = lines_of(prog.A)
         rec_exprs = [rec_expr(x) for x in prog.rec]
@@ -646,7 +662,7 @@ class _Plan(PlanBase):
         B = lines_of(prog.B)
         C = lines_of(prog.C)
         G: list[str] = []
-        vals = [f"ob{cid[c]}[{j}]" for c in comps for j in range(len(prog.outs[c]))]
+        vals = [out_expr(c, j) for c in comps for j in range(len(prog.outs[c]))]
         if vals:
             G.append(f"_s = {' + '.join(vals)}")
             G.append("if _s - _s != 0.0: _diverged(k + 1, None)")
@@ -686,8 +702,8 @@ class _Plan(PlanBase):
         raise RunError(f"component {c!r} failed at t={t:.9g} s: {type(e).__name__}: {e}") from e
 
     def _diverged(self, k, ref):
-        values = [(f"{c}.{v}", self.ns[f"ob{self.cid[c]}"][j]) for c in self.comps
-                  for j, v in enumerate(self.bufs[c][1])]
+        values = [(f"{c}.{v}", self.m.slaves[c].values[v] if c in self.live else self.ns[f"ob{self.cid[c]}"][j])
+                  for c in self.comps for j, v in enumerate(self.bufs[c][1])]
         raise divergence_error(self.m, k, ref, values)
 
     def _pace(self, k):
@@ -892,6 +908,17 @@ class _LoopBlock:
         self.max_iter = max(self.max_iter, it)
         self.total += it
         self.calls += 1
+
+
+def _live_values(s) -> bool:
+    """Outputs can be read from ``s.values`` at any time (see `Slave.live_values`)."""
+    if not isinstance(s, Slave) or hasattr(s, "bind_buffers") or not isinstance(getattr(s, "values", None), dict):
+        return False
+    declared = getattr(type(s), "live_values", None)
+    if declared is not None:
+        return bool(declared)
+    cls = type(s)
+    return cls.get is Slave.get and cls.bind is Slave.bind and cls.set is Slave.set
 
 
 def _plain_step(s) -> bool:

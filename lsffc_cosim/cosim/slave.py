@@ -16,6 +16,9 @@ Semantics (FMI-like, fixed-step):
 * ``get_state()`` / ``set_state(s)``: an opaque snapshot; restoring it and repeating the same calls
   reproduces the same outputs bit for bit.
 * ``close()``: free resources; safe to call twice.
+* ``live_values`` (optional class attribute): True declares that ``self.values`` holds the current outputs at
+  all times (after ``setup``, every ``set`` / ``bind`` setter and every ``step``), so the master may read them
+  there instead of calling ``get``. Default: detected (True for slaves using the base class's set/get/bind).
 * ``types`` (optional): ``{name: "Real"|"Integer"|"Boolean"|"String"}``; a name missing from it is Real. The
   master connects Real variables only and refuses a connection whose two ends differ in type.
 * ``bind(inputs, outputs) -> (set_inputs, get_outputs)`` (optional fast accessors the master uses in its loop):
@@ -47,6 +50,7 @@ class Slave:
     parameters: dict[str, Any] = {}
     feedthrough: dict[str, set[str]] = {}
     types: dict[str, str] = {}
+    live_values: bool | None = None
 
     def __init__(self, name: str = "slave", parameters: dict[str, Any] | None = None):
         self.name = name
