@@ -162,3 +162,14 @@ def test_csa_reproducible_and_lssvmlab_budget():
     assert len(a[2]) == 105
     assert np.array_equal(np.array([h[0] for h in a[2]]), np.array([h[0] for h in b[2]]))
     assert all(np.all(np.abs(h[0]) <= 15) for h in a[2][5:])
+
+
+def test_multi_output_cost_is_mean_of_per_output_costs():
+    X, y, _, _ = standardized(n=40, seed=9)
+    Y = np.column_stack([y, 100.0 * np.cos(X[:, 0])])
+    _, hm = tune(LSSVR(), X, Y, cost="loo", method="grid")
+    _, h0 = tune(LSSVR(), X, Y[:, 0], cost="loo", method="grid")
+    _, h1 = tune(LSSVR(), X, Y[:, 1], cost="loo", method="grid")
+    for a, b, c in zip(hm["history"], h0["history"], h1["history"]):
+        assert a["gamma"] == b["gamma"] == c["gamma"]
+        assert abs(a["cost"] - 0.5 * (b["cost"] + c["cost"])) <= 1e-8 * a["cost"]

@@ -50,7 +50,7 @@ def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> l
 
 # ------------------------------------------------------------------------------------------- dual costs
 def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None) -> float:
-    """Cost in standardised units for the dual LS-SVM with Gram K; Y is (N, m)."""
+    """MSE cost (mean over samples and outputs) of the dual LS-SVM with Gram K and targets Y (N, m)."""
     N = K.shape[0]
     H = K.copy()
     H[np.diag_indices_from(H)] += 1.0 / gamma
@@ -177,7 +177,9 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         if isinstance(folds, bool) or not isinstance(folds, (int, np.integer)) or not 2 <= folds <= N:
             raise ValueError(f"folds must be an integer in [2, n_samples={N}], got {folds!r}")
     Z, Ys = est._standardize_fit(X, Y)
-    yscale2 = est.y_scale_ ** 2
+    # the LS-SVM solution is linear in y, so residuals for targets Ys * y_scale are the standardised residuals
+    # in original units (per output): costs come out in original units with standardised inputs
+    Ys = Ys * est.y_scale_
     rng = np.random.default_rng(random_state)
     fold_idx = make_folds(N, folds, blocked, rng) if cost == "cv" else None
     solver = est._choose_solver(N)
@@ -208,8 +210,6 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
             Phi = kernel_matrix(Z, C, **kk) @ (U[:, keep] / np.sqrt(lam[keep]))
             return PrimalCost(Phi, Ys, cost, fold_idx)(g)
 
-    # per-output costs are MSEs of standardised residuals; back to original units
-    scale = float(np.mean(yscale2))
     history = []
     cache = {}
     copt = dict(csa_options or {})
@@ -226,7 +226,7 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
             g = math.exp(logp[0])
             s2 = math.exp(logp[1]) if tune_sigma else float(est.sigma2)
             try:
-                val = raw_cost(g, s2) * scale
+                val = raw_cost(g, s2)
             except (np.linalg.LinAlgError, FloatingPointError, ValueError):
                 val = math.inf
             if not math.isfinite(val):
