@@ -89,12 +89,20 @@ class Sensors(Slave):
         self._rng = np.random.default_rng(int(v["seed"]))
         self._delay = int(d)
         self._buf = [0.0] * max(self._delay, 1)   # delayed force samples, oldest first
+        self._sx, self._sf = float(v["x_noise_std"]), float(v["f_noise_std"])
+        self._block = np.zeros((0, 2))
+        self._i = 0
         self._draw()
 
+    NOISE_BLOCK = 4096
+
     def _draw(self):
-        v = self.values
-        self._nx = v["x_noise_std"] * self._rng.standard_normal() if v["x_noise_std"] else 0.0
-        self._nf = v["f_noise_std"] * self._rng.standard_normal() if v["f_noise_std"] else 0.0
+        # noise pairs (x, f) drawn in blocks: the same stream as one standard_normal() per value, x first
+        if self._i >= len(self._block):
+            self._block = (self._rng.standard_normal((self.NOISE_BLOCK, 2)) * (self._sx, self._sf)).tolist()
+            self._i = 0
+        self._nx, self._nf = self._block[self._i]
+        self._i += 1
 
     def _outputs(self):
         v = self.values
@@ -136,10 +144,11 @@ class Sensors(Slave):
         self._draw()
 
     def _get_internal(self):
-        return (self._rng.bit_generator.state, self._buf, self._nx, self._nf, self._delay)
+        return (self._rng.bit_generator.state, self._buf, self._nx, self._nf, self._delay, self._block, self._i)
 
     def _set_internal(self, internal):
-        state, buf, self._nx, self._nf, self._delay = internal
+        state, buf, self._nx, self._nf, self._delay, block, self._i = internal
         self._rng = np.random.default_rng()
         self._rng.bit_generator.state = state
         self._buf = list(buf)
+        self._block = [list(r) for r in block]
