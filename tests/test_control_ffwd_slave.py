@@ -89,6 +89,7 @@ def test_state_save_restore_replays_exactly(linear_model):
         assert np.array_equal(replay, y_full[1199:, 0])
 
 
+@pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs
 def test_out_of_range_warns_once_per_excursion_and_clamp_holds_the_input(linear_model):
     lo, hi = linear_model.x_range_
     x = np.concatenate([np.linspace(0, 0.9 * hi, 50), np.full(20, 1.5 * hi), np.linspace(0.9 * hi, 0, 50),

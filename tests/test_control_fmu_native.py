@@ -49,6 +49,7 @@ def _reference(model, x, order, **params):
     return np.array(out)
 
 
+@pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs
 @pytest.mark.parametrize("kind", ["linear", "rbf", "filtered"])
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_native_fmu_validates_and_equals_the_in_process_controller(models, tmp_path, kind, fmi):
@@ -85,6 +86,7 @@ def test_native_fmu_validates_and_equals_the_in_process_controller(models, tmp_p
         s.close()
 
 
+@pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs
 @pytest.mark.parametrize("kind", ["linear", "rbf"])
 def test_native_fmu_in_a_plain_c_host(models, tmp_path, kind):
     model = models[kind]

@@ -132,32 +132,51 @@ def _capture_logger():
     return cb, msgs
 
 
-@pytest.mark.parametrize("clamp", [False, True])
-def test_out_of_range_input_logs_an_fmi_warning_and_clamp_holds_it(models, tmp_path, clamp):
+def _instance_with_logger(fmu, fmi):
+    """An initialised fmpy instance of ``fmu`` whose FMI log messages land in the returned list."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
-    model, path = models["linear"]
-    fmu = build_feedforward_fmu(path, tmp_path / "ffwd.fmu", fmi=2)
-    lo, hi = model.x_range_
-    x = np.concatenate([np.linspace(0, 0.9 * hi, 40), np.full(15, 2.0 * hi), np.zeros(10), np.full(5, 3 * lo)])
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    cb, msgs = _capture_logger()
-    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="ffwd")
-    f.instantiate(callbacks=cb, loggingOn=True)
-    f.setupExperiment(startTime=0.0)
-    f.setBoolean([vr["clamp"]], [clamp])
-    f.enterInitializationMode()
+    kw = dict(unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ffwd")
+    if fmi == 2:
+        cb, msgs = _capture_logger()
+        f = FMU2Slave(guid=md.guid, **kw)
+        f.instantiate(callbacks=cb, loggingOn=True)
+        f._keep_callbacks = cb
+    else:
+        msgs = []
+        f = FMU3Slave(guid=md.instantiationToken, **kw)
+        f.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: msgs.append((status, msg.decode())))
+    return f, vr, msgs
+
+
+@pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs
+@pytest.mark.parametrize("fmi,clamp", [(2, False), (2, True), (3, True)])
+def test_out_of_range_input_logs_an_fmi_warning_and_clamp_holds_it(models, tmp_path, fmi, clamp):
+    model, path = models["linear"]
+    fmu = build_feedforward_fmu(path, tmp_path / "ffwd.fmu", fmi=fmi)
+    lo, hi = model.x_range_
+    x = np.concatenate([np.linspace(0, 0.9 * hi, 40), np.full(15, 2.0 * hi), np.zeros(10), np.full(5, 3 * lo)])
+    f, vr, msgs = _instance_with_logger(fmu, fmi)
+    set_real, get_real = (f.setReal, f.getReal) if fmi == 2 else (f.setFloat64, f.getFloat64)
+    if fmi == 2:
+        f.setupExperiment(startTime=0.0)
+        f.setBoolean([vr["clamp"]], [clamp])
+        f.enterInitializationMode()
+    else:
+        f.setBoolean([vr["clamp"]], [clamp])
+        f.enterInitializationMode(startTime=0.0)
     f.exitInitializationMode()
     y, flag = [], []
     for k, xk in enumerate(x):
-        f.setReal([vr["x_des"]], [xk])
-        u, o = f.getReal([vr["u"], vr["x_des_out_of_range"]])
+        set_real([vr["x_des"]], [xk])
+        u, o = get_real([vr["u"], vr["x_des_out_of_range"]])
         y.append(u)
         flag.append(o)
-        f.doStep(k * DT, DT)               # never an error: the status is checked by fmpy
+        f.doStep(k * DT, DT)               # never an error: fmpy raises on any status above Warning
     f.terminate()
     f.freeInstance()
     warnings = [m for st, m in msgs if st == 1]

@@ -1,32 +1,31 @@
-"""CasADi re-expression of the controllers as discrete-time step functions (for generated C, no Python at run time).
+"""CasADi re-expression of the controllers as discrete-time step functions (generated C, no Python at run time).
 
-A controller here is a `DiscreteController`: states ``z``, inputs ``u``, real parameters ``p`` and two CasADi
-functions written once, symbolically:
+A controller here is a `DiscreteController`: states ``z``, inputs ``u``, parameters ``p`` and two CasADi functions
+written once, symbolically (the form `lsffc_cosim.fmi.spec.ModelSpec` takes for discrete models):
 
-* ``output(z, u, p, h) -> y``: the outputs at the current communication point (direct feedthrough allowed),
+* ``output(z, u, p) -> y``: the outputs at the current communication point (direct feedthrough allowed),
 * ``update(z, u, p, h) -> z_next``: the state after a step of size ``h`` with the inputs held.
 
-``h`` is the size of the *coming* step in ``update``; ``output`` receives the size of the *last* completed step
-(the wrapper keeps it as a state; see `backward_difference`). Everything else (generated C, the FMI wrapper,
-reference evaluation in Python) is produced from these two functions.
+Generated C, the FMU (`lsffc_cosim.control.fmu_native`) and the Python reference run (`evaluate`) all come from
+these two functions.
 
-Building blocks, each mirroring a numpy implementation in `lsffc_cosim.learning` / `lsffc_cosim.control.pidf`:
+Building blocks, each mirroring a numpy implementation of `lsffc_cosim.learning` / `lsffc_cosim.control.pidf`
+(tests compare them):
 
-* `stop_update`: the streaming stop operator ``s_k = min(r, max(-r, x_k - x_{k-1} + s_{k-1}))``,
-* `backward_difference`: ``(x_k - x_{k-1}) / h``,
-* `standardize` / `unstandardize`: per-column affine scaling,
+* `play_update` + `stop_from_play`: the streaming stop-operator bank (state: the play vector), `stop_update` the
+  textbook form,
+* `backward_difference`, `standardize` / `unstandardize`, `saturate`,
 * `kernel_expansion`: ``sum_i c_i K(z, sv_i) + b`` for the RBF/poly kernels (a never-inlined loop over the
-  support vectors, `kernel_sum_function`), or primal weights ``w.z + b`` for the linear kernel (``w = SV^T c``),
-* `saturate`: output clipping.
+  support vectors, `kernel_sum_function`), or primal weights ``w.z + b`` for the linear kernel,
+* `fmin` / `fmax` as selects (fast in generated C).
 
-`inverse_model_controller(model)` assembles them for a fitted `InverseHysteresisModel`, `pidf_controller(pidf)`
-for a `PIDF`; `evaluate` runs a DiscreteController in Python (CasADi VM) so tests can compare it with the
-in-process Slave before any C is compiled.
+`feature_step` is `FeatureBuilder.step`, `lssvr_expression` is `LSSVR.predict` for one sample;
+`inverse_model_controller(model)` assembles the feed-forward controller of a fitted `InverseHysteresisModel`
+(`FeedForwardController` step for step), `pidf_controller` the `PIDF` difference equations.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
@@ -250,7 +249,7 @@ def feature_step(builder, x, z):
     d = None
     d_state = d_prev
     if builder.derivative != "none":
-        d = (x - x_prev) / float(builder.dt_)
+        d = backward_difference(x, x_prev, float(builder.dt_))
         if builder.derivative == "filtered":
             a = float(builder.filter_pole_)
             d = a * d_prev + (1.0 - a) * d
