@@ -110,3 +110,32 @@ def test_native_pidf_rejects_unknown_or_bad_parameters():
         native.pidf_controller(parameters={"kq": 1.0})
     with pytest.raises(InputError, match="tf"):
         native.pidf_controller(parameters={"tf": 0.0})
+
+
+@pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")
+@pytest.mark.parametrize("kw", [dict(kernel="rbf", solver="nystrom", n_components=40, sigma2=3.0),
+                                dict(kernel="poly", degree=2, coef0=1.0, gamma=10.0),
+                                dict(kernel="linear", solver="dual", lags=3)])
+def test_native_feedforward_equals_the_slave_for_every_solver(kw):
+    from lsffc_cosim.control.feedforward import FeedForwardController
+    from lsffc_cosim.learning.inverse import InverseHysteresisModel
+
+    x = _signal(600, seed=5)
+    v = 30 * x + 10 * stop_operator(x, 0.004)
+    model = InverseHysteresisModel(n_operators=8, tune=False, **kw).fit(x, v, 1e-3)
+    assert model.solver_ == kw.get("solver", "dual")
+    x_test = 1.1 * _signal(800, seed=6)                   # partly outside the training range
+    for clamp in (0.0, 1.0):
+        ctrl = native.inverse_model_controller(model)
+        y = native.evaluate(ctrl, x_test, 1e-3, {"clamp": clamp})
+        s = FeedForwardController(model, parameters={"clamp": bool(clamp)})
+        s.on_warning = lambda msg: None
+        s.setup(0.0)
+        ref = []
+        for k, xk in enumerate(x_test):
+            s.set(["x_des"], [xk])
+            ref.append(s.get(["u", "x_des_out_of_range"]))
+            s.step(k * 1e-3, 1e-3)
+        ref = np.array(ref)
+        assert ref[:, 1].any()
+        np.testing.assert_allclose(y, ref, rtol=0, atol=1e-9)
