@@ -16,13 +16,14 @@ def register(kind_subparsers) -> None:
         "controller",
         help="controller FMU: the trained LS-SVM feed-forward controller (or a PIDF) as Python or native C",
         description="Build a co-simulation FMU of a controller. With --model: the LS-SVM feed-forward "
-                    "controller, model file embedded, input x_des [m], output u (unit of the training command), "
-                    "Boolean parameter clamp (hold x_des inside the training range; outside it a warning is "
-                    "logged through the FMI logger either way). With --pidf: the PIDF controller (inputs x_ref, "
+                    "controller, model file embedded, input x_des [m], outputs u (unit of the training command) and "
+                    "x_des_out_of_range (1 while x_des is outside the training range; the Python FMU also logs a "
+                    "warning through the FMI logger), Boolean parameter clamp (hold x_des inside the training "
+                    "range), parameters u_min/u_max (output limits). With --pidf: the PIDF controller (inputs x_ref, "
                     "x; output u; gains as parameters). --kind python: pythonfmu slave (runs in Python hosts "
                     "only: FMPy, libcosimpy); --kind native: C generated through CasADi (any FMI host, no "
                     "Python at run time).",
-        epilog="Example: lsffc-cosim build-fmu controller --model model.json --kind native --fmi 2 --out ffwd.fmu")
+        epilog="Example: lsffc-cosim build-fmu controller --model model.npz --kind native --fmi 2 --out ffwd.fmu")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--model", metavar="MODEL", help="model file written by `lsffc-cosim train`")
     src.add_argument("--pidf", metavar="JSON",

@@ -26,7 +26,7 @@ def register(subparsers) -> None:
                     "sampled time series and write a model file (JSON + arrays) for the feed-forward "
                     "controller (`build-fmu controller`, scenarios with slave = \"lssvm-feedforward\").",
         epilog="Example: lsffc-cosim train --data log.csv --time-column time --x-column x --v-column v_cmd "
-               "--kernel rbf --neurons 100 --tune --out model.json")
+               "--kernel rbf --neurons 100 --tune --out model.npz")
     p.add_argument("--data", required=True, metavar="CSV", help="CSV file with a header row")
     p.add_argument("--time-column", required=True, metavar="NAME", help="column of sample times [s]")
     p.add_argument("--x-column", required=True, metavar="NAME", help="column of the displacement x")
