@@ -278,7 +278,9 @@ class LSSVR(RegressorMixin, BaseEstimator):
     def fit(self, X, y):
         self._check_params()
         X, y = self._validate_fit_input(X, y)
-        with blas_single_thread(X.shape[0]):
+        # primal work is (d x d)-sized; small problems of any kind: BLAS threads only add stalls
+        small = 0 if self._choose_solver(X.shape[0]) == "primal" else X.shape[0]
+        with blas_single_thread(small):
             return self._fit(X, y)
 
     def _fit(self, X, y):

@@ -107,11 +107,12 @@ class PrimalCost:
         else:
             self.folds = folds
             Z = np.column_stack([Phi, np.ones(self.N)])
-            self.Z = Z
-            self.G = Z.T @ Z
-            self.R = Z.T @ Y
-            self.Gf = [Z[f].T @ Z[f] for f in folds]
-            self.Rf = [Z[f].T @ Y[f] for f in folds]
+            self.Zf = [Z[f] for f in folds]
+            self.Yf = [Y[f] for f in folds]
+            self.Gf = [Zf.T @ Zf for Zf in self.Zf]
+            self.Rf = [Zf.T @ Yf for Zf, Yf in zip(self.Zf, self.Yf)]
+            self.G = sum(self.Gf)
+            self.R = sum(self.Rf)
 
     def __call__(self, gamma: float) -> float:
         if self.cost in ("loo", "gcv"):
@@ -127,11 +128,11 @@ class PrimalCost:
         reg = np.full(p + 1, 1.0 / gamma)
         reg[-1] = 0.0
         total = 0.0
-        for f, Gf, Rf in zip(self.folds, self.Gf, self.Rf):
+        for Zf, Yf, Gf, Rf in zip(self.Zf, self.Yf, self.Gf, self.Rf):
             A = self.G - Gf
             A[np.diag_indices_from(A)] += reg
             w = np.linalg.solve(A, self.R - Rf)
-            e = self.Y[f] - self.Z[f] @ w
+            e = Yf - Zf @ w
             total += float(np.mean(e ** 2))
         return total / len(self.folds)
 
@@ -189,7 +190,8 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
 
     # cost(gamma, sigma2) in standardised units; multiplied back per output into original units (mean over y)
     if solver == "primal":
-        pc = PrimalCost(Z, Ys, cost, fold_idx)
+        with blas_single_thread():
+            pc = PrimalCost(Z, Ys, cost, fold_idx)
 
         def raw_cost(g, s2):
             return pc(g)
@@ -238,7 +240,8 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         bar.update(len(history), f"best {min(h['cost'] for h in history):.4g}")
         return val
 
-    with np.errstate(all="ignore"), blas_single_thread(N):
+    # primal costs are small-matrix work per evaluation, where BLAS threads only add stalls
+    with np.errstate(all="ignore"), blas_single_thread(0 if solver == "primal" else N):
         if method == "grid":
             best_x, best_f = _grid(lambda p: objective(p, "grid"), dim)
         else:
