@@ -88,9 +88,13 @@ def test_native_fmu_validates_and_equals_the_in_process_controller(models, tmp_p
 
 @pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs
 @pytest.mark.parametrize("kind", ["linear", "rbf"])
-def test_native_fmu_in_a_plain_c_host(models, tmp_path, kind):
+def test_native_fmu_in_a_plain_c_host(models, tmp_path, kind, monkeypatch):
+    from lsffc_cosim.fmi.chost import host_binary
+
+    monkeypatch.setenv("LSFFC_COSIM_CACHE", str(tmp_path / "cache"))   # FMU and C host compiled here, now
     model = models[kind]
     fmu = build_feedforward_native_fmu(model, tmp_path / "ffwd.fmu", fmi=2)
+    assert str(host_binary()).startswith(str(tmp_path))
     x = _x(N_STEPS, 0.0105, 2)
     for clamp in (False, True):
         res = run_fmu(fmu, {"x_des": x}, ["u", "x_des_out_of_range"], h=DT, parameters={"clamp": clamp})
