@@ -127,3 +127,17 @@ def test_bad_input():
         StopOperatorBank(3).fit(np.zeros(0))
     with pytest.raises(RuntimeError, match="not fitted"):
         StopOperatorBank(3).transform([1.0])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(finite, min_size=1, max_size=1200), st.integers(1, 30))
+def test_batch_equals_streaming_property(x, n):
+    """Any signal (also longer than one scan block) and any bank size: batch bits == streaming bits."""
+    x = np.array(x)
+    if not np.any(x):
+        x = x + 1.0
+    bank = StopOperatorBank(n).fit(x)
+    S = bank.transform(x)
+    bank.reset()
+    assert np.array_equal(S, np.array([bank.step(v) for v in x]))
+    assert np.all(np.abs(S) <= bank.thresholds_)

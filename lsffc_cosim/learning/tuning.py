@@ -20,6 +20,11 @@ maxiter 15, maxfev 25, xatol = fatol = 1e-6); the refined point is kept only if 
 ``"grid"``: a 7x7 grid over log gamma in [-5, 15] x log sigma2 in [-5, 10] (7 points over log gamma for 1-D),
 then a second 7x7 grid zoomed (spacing / 3) around the best point (LS-SVMlab's gridsearch does two grids).
 Log parameters are clipped to [-50, 50]. All randomness (folds, CSA) comes from ``random_state``.
+
+Which model the costs describe follows the estimator's solver for N (``solver="auto"`` as in `LSSVR`): primal
+(linear kernel; O(N d) per LOO/GCV evaluation, O(L d^3 + N d) per CV evaluation), dual (O(N^3) per evaluation:
+one Cholesky and one triangular inverse), or Nystrom (prototypes chosen once, features rebuilt per evaluation;
+slow). For large kernel problems tune on a subsample with ``solver="dual"`` (what `InverseHysteresisModel` does).
 """
 from __future__ import annotations
 
