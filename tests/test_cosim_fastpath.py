@@ -96,6 +96,9 @@ def test_fast_path_actuator_with_native_pidf_fmu_equals_python_path_and_native_p
     fast = go(FMUSlave(pidf, "ctrl"), True)
     native = go(PIDF("ctrl", gains), False)
     assert fast.stats["fastpath"] and np.array_equal(py.data, fast.data)
+    # the FMI 3.0 build of the same controller, through the FMI 3 calls of the Python path
+    pidf3 = fmu_native.build_pidf_native_fmu(gains, tmp_path / "pidf3.fmu", fmi=3)
+    assert np.array_equal(go(FMUSlave(pidf3, "ctrl"), False).data, py.data)
     # the C PIDF and the Python PIDF implement the same difference equations
     assert np.max(np.abs(native["plant.x"] - py["plant.x"])) <= 1e-9 * np.max(np.abs(py["plant.x"]))
     assert np.max(np.abs(py["plant.x"])) > 1e-3
