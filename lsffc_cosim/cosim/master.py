@@ -41,10 +41,13 @@ Semantics of one macro step k, from t_k to t_{k+1} = t0 + (k+1)*step (inputs are
   writer's file and in ``exc.results`` (a `Results`), and every slave is closed (FMU instances and temporary
   folders freed).
 
-The loop is generated per configuration as straight-line Python (``Master.loop_source_`` after ``run``): each
-exchanged value is one assignment between preallocated buffers (ctypes arrays for FMUs), each FMU call a raw
-``fmi2*`` call. Recorded rows go to a list of tuples that is flushed every ``chunk`` steps into the results
-array and the writer.
+How it runs: `Program` turns the configuration into one list of per-step operations (set, push, pull, step,
+and the fused forms below); the Python path generates straight-line code from it (``Master.loop_source_``
+after ``run``), the fast path hands the same list to C. On the Python path each exchanged value is one
+assignment between preallocated buffers (ctypes arrays for FMUs, ``slave.values`` read directly for native
+slaves where that is exact); an FMU whose outputs nobody reads between its set and its step costs one FFI call
+per step (set + doStep + get in a compiled helper), a feedthrough FMU at t_k one more (set + get). Recorded rows
+go to a list of tuples flushed every ``chunk`` steps into the results array and the writer (CSV, flushed).
 """
 from __future__ import annotations
 
