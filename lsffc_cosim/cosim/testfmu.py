@@ -13,6 +13,7 @@ nothing but gcc; the source is ``fmu/fastpath/dlti_fmu.c``. Built FMUs are cache
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import subprocess
 import tempfile
@@ -65,7 +66,7 @@ def build_dlti_fmu(A, B, C, D, out_dir=None, name: str = "dlti", x0=None) -> Pat
             raise RunError(f"building {name}.fmu failed:\n{r.stderr}")
         shutil.copy(SOURCE, tmp / "sources" / "dlti_fmu.c")
         (tmp / "modelDescription.xml").write_text(_model_description(name, guid, A, B, C, D, x0))
-        part = target.with_suffix(".fmu.part")
+        part = target.with_name(f"{target.name}.{os.getpid()}.part")  # unique: tests may build in parallel
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             for f in sorted(tmp.rglob("*")):
                 if f.is_file():
