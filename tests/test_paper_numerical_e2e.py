@@ -26,7 +26,7 @@ def _reduced_config():
               for n, p in TABLE1.items()}
     variants = {
         "paper": {"kwargs": {"n_operators": 5, "kernel": "rbf", "tune": True, "tune_max_samples": 120,
-                             "n_components": 40, "prototypes": "random"}, "description": "reduced RBF"},
+                             "max_train_samples": 300}, "description": "reduced RBF"},
         "linear-lags5": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 5, "tune": True, "cost": "loo"},
                          "description": "linear, lags"},
     }

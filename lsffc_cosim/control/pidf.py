@@ -278,10 +278,12 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
 
     Method (deterministic, so the same inputs give the same gains): cost = sum over references of
     ITAE(r - x) / ITAE(r) (so references of different size weigh alike), x from the exact discrete closed loop
-    (`LinearLoop`); unstable loops and loops violating the Ms bound cost +inf. Scale g0 = 1/|DC gain| of the plant (or 1/|gain| at the
-    references' dominant frequency if the plant integrates). Stage 1: grid kp in g0*{0.1, 0.3, 1, 3, 10} x
-    ki/kp in {0.3, 1, 3, 10, 30} 1/s with the other gains 0. Stage 2: Nelder-Mead (scipy) in log10 of every
-    tuned gain from the best grid point (gains not yet set start at 1e-3 of their scale).
+    (`LinearLoop`); unstable loops and loops violating the Ms bound cost +inf. Scale g0 = 1/|plant gain| at the
+    references' dominant frequency. Stage 1: grid kp in g0*{0.3, 1, 3, 10, 30, 100} x ki/kp in
+    {0.3, 1, 3, 10, 30, 100} 1/s with the other gains 0; stage 1b: for kf, kr, kd in turn, the best of
+    {0, 0.01, 0.1, 0.3, 1, 3} x its scale (g0/w0, g0, g0/w0; w0 the dominant frequency). Stage 2: Nelder-Mead (scipy) in log10 of every tuned gain
+    from the best grid point (gains not yet set start at 1e-3 of their scale), restarted from its optimum while
+    that improves the cost by more than 0.1 %, within ``max_evaluations``.
     """
     from scipy.optimize import minimize
 
@@ -296,8 +298,8 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
     loop = LinearLoop.from_continuous(A, B, C, D, dt)
     times = [np.arange(r.size) * dt for r in refs]
     norms = [max(itae(t, r), 1e-300) for t, r in zip(times, refs)]
-    g0 = _gain_scale(A, B, C, refs, dt)
-    scale = {"kp": g0, "ki": g0, "kd": g0 * dt * 10, "kf": g0 * 0.1, "kr": g0}
+    g0, w0 = _gain_scale(A, B, C, refs, dt)
+    scale = {"kp": g0, "ki": g0 * w0, "kd": g0 / w0, "kf": g0 / w0, "kr": g0}
     n_eval = 0
 
     def cost_of(params: dict) -> float:
@@ -315,8 +317,8 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
 
     base = {"tf": tf}
     best, best_cost = None, math.inf
-    for kp_rel in (0.1, 0.3, 1.0, 3.0, 10.0):
-        for ki_over_kp in (0.3, 1.0, 3.0, 10.0, 30.0):
+    for kp_rel in (0.3, 1.0, 3.0, 10.0, 30.0, 100.0):
+        for ki_over_kp in (0.3, 1.0, 3.0, 10.0, 30.0, 100.0):
             p = dict(base, **{g: 0.0 for g in GAIN_NAMES})
             if "kp" in gains:
                 p["kp"] = kp_rel * g0
@@ -327,6 +329,14 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
                 best, best_cost = p, c
     if best is None:
         raise InputError("tune_pidf: no stable starting point found on the grid (is the plant unstable?)")
+    for g in ("kf", "kr", "kd"):  # stage 1b: one coordinate grid each for the remaining gains
+        if g not in gains:
+            continue
+        for rel in (0.01, 0.1, 0.3, 1.0, 3.0):
+            p = dict(best, **{g: rel * scale[g]})
+            c = cost_of(p)
+            if c < best_cost:
+                best, best_cost = p, c
 
     order = [g for g in GAIN_NAMES if g in gains]
     x0 = np.array([math.log10(best[g] if best[g] > 0 else 1e-3 * scale[g]) for g in order])
@@ -341,11 +351,21 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
             return math.inf
         return cost_of(from_log(z))
 
-    simplex = np.vstack([x0] + [x0 + 1.0 * np.eye(len(order))[i] for i in range(len(order))])
-    res = minimize(f, x0, method="Nelder-Mead",
-                   options={"initial_simplex": simplex, "maxfev": max_evaluations, "xatol": 1e-3, "fatol": 1e-6})
-    params = from_log(res.x) if res.fun < best_cost else best
-    final = min(res.fun, best_cost)
+    # Nelder-Mead, restarted from its own optimum with a fresh unit simplex while that still improves by > 0.1 %
+    # and the budget lasts (a single run stalls on this kind of ridge)
+    z, fz = x0, f(x0)
+    while n_eval < max_evaluations:
+        simplex = np.vstack([z] + [z + np.eye(len(order))[i] for i in range(len(order))])
+        res = minimize(f, z, method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "maxfev": max_evaluations - n_eval,
+                                "xatol": 1e-3, "fatol": 1e-6})
+        improved = res.fun < fz * (1 - 1e-3)
+        if res.fun < fz:
+            z, fz = res.x, res.fun
+        if not improved:
+            break
+    params = from_log(z) if fz < best_cost else best
+    final = min(fz, best_cost)
     params = {k: float(v) for k, v in params.items()}
     return PIDFTuning(parameters=params, cost=float(final), n_evaluations=n_eval,
                       method="ITAE on training references, linear ZOH closed loop, Ms <= "
@@ -353,18 +373,17 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
 
 
 def _gain_scale(A, B, C, refs, dt) -> float:
-    """1/|plant gain| at DC, or at the references' dominant frequency when the DC gain is infinite."""
+    """(1/|plant gain|, frequency) at the references' dominant frequency (where the loop has to track)."""
     A = np.atleast_2d(np.asarray(A, float))
     B = np.asarray(B, float).reshape(A.shape[0], 1)
     C = np.asarray(C, float).reshape(1, A.shape[0])
     r = refs[int(np.argmax([x.size for x in refs]))]
     spec = np.abs(np.fft.rfft(r - r.mean()))
-    w = 2 * np.pi * np.fft.rfftfreq(r.size, dt)[max(1, int(np.argmax(spec[1:])) + 1)]
-    for s in (0.0, 1j * w):
-        try:
-            g = C @ np.linalg.solve(s * np.eye(A.shape[0]) - A, B)
-            if np.isfinite(g).all() and abs(g[0, 0]) > 0:
-                return 1.0 / abs(g[0, 0])
-        except np.linalg.LinAlgError:
-            continue
-    raise InputError("tune_pidf: the plant model has no finite gain at DC or at the reference frequency")
+    w = 2 * np.pi * np.fft.rfftfreq(r.size, dt)[int(np.argmax(spec[1:])) + 1]
+    try:
+        g = (C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B))[0, 0]
+    except np.linalg.LinAlgError:
+        g = 0.0
+    if not np.isfinite(g) or abs(g) == 0:
+        raise InputError("tune_pidf: the plant model has no finite, nonzero gain at the reference frequency")
+    return 1.0 / abs(g), float(w)

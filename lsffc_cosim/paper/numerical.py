@@ -47,15 +47,17 @@ from . import report
 from .metrics import max_steady_ne_pct, normalized_error
 from .protocols import CHIRP, DT, PAPER_TABLE3, PAPER_TABLE3_MEAN, TABLE1, TABLE2, Protocol
 
-#: LS-SVM variants: InverseHysteresisModel keyword arguments + a description for the report. Tuning budgets
-#: (``tune_max_samples``: every k-th feature row for the CSA + Nelder-Mead search; ``n_components``: Nystrom
-#: prototypes of the final RBF fit on all rows) keep the whole study within 3 minutes on 2 cores.
+#: LS-SVM variants: InverseHysteresisModel keyword arguments + a description for the report. Row budgets
+#: (``tune_max_samples``: every k-th feature row for the CSA + Nelder-Mead search; ``max_train_samples``: every
+#: k-th row for the final RBF fit, solved exactly in the dual) keep the whole study within 3 minutes on 2 cores.
+#: (A Nystrom fit on all rows was tried for RBF: with the tuned sigma2 ~ 1e7 its 400-prototype basis is ill
+#: conditioned and the voltage error grew to 0.3 V; the exact dual on 3000 rows gives 0.0015 V.)
 VARIANTS: dict[str, dict] = {
     "paper": {"kwargs": {"n_operators": 100, "kernel": "rbf", "tune": True, "cost": "cv", "folds": 10,
-                         "tune_max_samples": 500, "n_components": 400, "prototypes": "random"},
+                         "tune_max_samples": 500, "max_train_samples": 3000},
               "description": "the paper's configuration: RBF kernel, 100 stop operators, features [x, xdot, stops], "
-                             "gamma and sigma2 by CSA + Nelder-Mead on 10-fold blocked CV (500 subsampled rows), "
-                             "final fit Nystrom with 400 random prototypes on all rows"},
+                             "gamma and sigma2 by CSA + Nelder-Mead on 10-fold blocked CV (every k-th row, 500 "
+                             "rows), final exact dual fit on every k-th row (3000 rows)"},
     "linear": {"kwargs": {"n_operators": 100, "kernel": "linear", "tune": True, "cost": "loo"},
                "description": "linear kernel, 100 stop operators, features [x, xdot, stops], gamma by CSA + "
                               "Nelder-Mead on the exact leave-one-out error (primal, all rows)"},
@@ -79,7 +81,7 @@ class StudyConfig:
     untrained: Protocol | None = CHIRP
     variants: dict = field(default_factory=lambda: {k: dict(v) for k, v in VARIANTS.items()})
     best_variant: str = BEST_VARIANT
-    pidf_max_evaluations: int = 600
+    pidf_max_evaluations: int = 400
     seed: int = 0
 
     def to_dict(self) -> dict:
@@ -107,7 +109,7 @@ def quick_config() -> StudyConfig:
         if v["kwargs"].get("n_operators"):
             v["kwargs"]["n_operators"] = 20
         if v["kwargs"]["kernel"] == "rbf":
-            v["kwargs"].update(tune_max_samples=300, n_components=200)
+            v["kwargs"].update(tune_max_samples=300, max_train_samples=1000)
     return StudyConfig(protocols=protos, untrained=CHIRP.shortened(10.0), variants=variants,
                        pidf_max_evaluations=200)
 
