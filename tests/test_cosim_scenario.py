@@ -240,3 +240,26 @@ def test_third_party_ssp_without_our_annotation(tmp_path, fmu_dir):
     assert scn.step == pytest.approx(1e-3) and scn.stop == pytest.approx(0.3)
     assert scn.components["ctrl"].parameters == {"C_0_0": 20.0, "D_0_0": 5.0, "D_0_1": -5.0}
     assert main(["run", str(bare), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+
+
+def test_scenario_options_reach_the_master(tmp_path, fmu_dir):
+    from lsffc_cosim.cosim.fmu_slave import FMUSlave
+    from lsffc_cosim.cosim.master import Master
+
+    text = BASE.format(algorithm="gauss-seidel", inputs=SINE).replace(
+        'fmu = "ctrl.fmu"', 'fmu = "ctrl.fmu"\nrate = 3').replace(
+        'algorithm = "gauss-seidel"', 'algorithm = "gauss-seidel"\nextrapolation = 1\nbounds = { "plant.y0" = [-9.0, 9.0] }')
+    scn = load_scenario(write(tmp_path, fmu_dir, text))
+    assert main(["run", str(scn.path), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    got = read_results_csv(tmp_path / "o" / "results.csv")
+    slaves = {"plant": FMUSlave(tmp_path / "plant.fmu", "plant"),
+              "ctrl": FMUSlave(tmp_path / "ctrl.fmu", "ctrl", {"C_0_0": 20.0, "D_0_0": 5.0, "D_0_1": -5.0})}
+    m = Master(slaves, [("plant.y0", "ctrl.u1"), ("ctrl.y0", "plant.u0")], H, rates={"ctrl": 3}, extrapolation=1,
+               bounds={"plant.y0": (-9.0, 9.0)})
+    want = m.run(0.3, inputs=scn.inputs(), record=["plant.y0", "ctrl.y0", "ctrl.u0"])
+    assert np.array_equal(got.data, want.data)
+    plain = Master({"plant": FMUSlave(tmp_path / "plant.fmu", "plant"),
+                    "ctrl": FMUSlave(tmp_path / "ctrl.fmu", "ctrl", {"C_0_0": 20.0, "D_0_0": 5.0, "D_0_1": -5.0})},
+                   [("plant.y0", "ctrl.u1"), ("ctrl.y0", "plant.u0")], H).run(
+        0.3, inputs=scn.inputs(), record=["plant.y0", "ctrl.y0", "ctrl.u0"])
+    assert not np.array_equal(got.data, plain.data)  # the options changed the run
