@@ -9,6 +9,10 @@ Variables of the feed-forward FMU: input ``x_des`` (m); outputs ``u`` (unit of t
 ``x_des_out_of_range`` (1 while x_des is outside the training range); parameters ``clamp`` (Boolean), ``u_min``,
 ``u_max``; the feature memory as discrete states (``state_*``).
 
+Like the in-process controller, the derivative feature uses the model's sample time ``dt_`` (the
+DefaultExperiment step): run the FMU at that communication step (the in-process and Python-FMU controllers also
+warn when a step differs; the native FMU cannot report it until the wrapper can log warnings, see below).
+
 Out-of-range warnings: the controller declares ``warnings = [("x_des_out_of_range", message)]``; they are handed
 to the exporter (``ModelSpec.extra["warnings"]``, and a ``ModelSpec.warnings`` field when the exporter has one) so
 the generic C wrapper can log them with warning status. Until the wrapper does, a host sees the excursion in the
