@@ -52,7 +52,7 @@ def controller_spec(ctrl: native.DiscreteController, units: dict[str, str] | Non
         extra={"warnings": list(ctrl.warnings)}, **kwargs,
         name=ctrl.name,
         states=[var(n, s, f"controller memory {n}", prefix="state_") for n, s in ctrl.states.items()],
-        inputs=[var(n, s, "") for n, s in ctrl.inputs.items()],
+        inputs=[var(n, s, ctrl.input_descriptions.get(n, "")) for n, s in ctrl.inputs.items()],
         outputs=[var(n, 0.0, d) for n, d in ctrl.outputs.items()],
         parameters=[var(n, v, ctrl.parameter_descriptions.get(n, ""), "Boolean" if n in booleans else "Real")
                     for n, v in ctrl.parameters.items()],

@@ -153,6 +153,7 @@ class DiscreteController:
     update: ca.Function
     feedthrough: dict[str, set[str]] = field(default_factory=dict)
     parameter_descriptions: dict[str, str] = field(default_factory=dict)
+    input_descriptions: dict[str, str] = field(default_factory=dict)
     warnings: list[tuple[str, str]] = field(default_factory=list)
     description: str = ""
 
@@ -220,6 +221,7 @@ def pidf_controller(pidf=None, parameters: dict | None = None, name: str = "pidf
         name=name, states={"q_i": 0.0, "q_e": 0.0, "q_r": 0.0}, inputs={"x_ref": 0.0, "x": 0.0},
         outputs={"u": "controller output (plant input unit)"}, parameters=values, output=output, update=update,
         feedthrough={"u": {"x_ref", "x"}},
+        input_descriptions={"x_ref": "reference displacement", "x": "measured displacement"},
         parameter_descriptions={"kp": "proportional gain [u/m]", "ki": "integral gain [u/(m s)]",
                                 "kd": "derivative gain [u s/m]", "tf": "filter time constant [s]",
                                 "kf": "velocity feed-forward gain [u s/m]", "kr": "static feed-forward gain [u/m]",
@@ -332,7 +334,8 @@ def inverse_model_controller(model, name: str = "lssvm_feedforward", clamp: bool
         v = saturate(v, float(model.output_clip_[0]), float(model.output_clip_[1]))
     y = ca.vertcat(saturate(v, lo_u, hi_u), ca.if_else(out, 1.0, 0.0))
     output, update = _functions(name, z, u, p, h, y, z_next)
-    n_sv = 0 if reg.solver_ == "primal" or reg.kernel == "linear" else int(reg.support_vectors_.shape[0])
+    expansion = ("primal weights" if reg.solver_ == "primal" or reg.kernel == "linear"
+                 else f"{int(reg.support_vectors_.shape[0])} support vectors")
     return DiscreteController(
         name=name, states={s: 0.0 for s in states}, inputs={"x_des": 0.0},
         outputs={"u": "command (unit of the training data v)",
@@ -342,5 +345,6 @@ def inverse_model_controller(model, name: str = "lssvm_feedforward", clamp: bool
         parameter_descriptions={"clamp": "hold x_des inside the training range before the model",
                                 "u_min": "output lower limit", "u_max": "output upper limit"},
         warnings=[("x_des_out_of_range", f"x_des is outside the training range [{lo:.6g}, {hi:.6g}] m")],
+        input_descriptions={"x_des": "desired displacement"},
         description=f"LS-SVM feed-forward controller (lsffc-cosim): {reg.kernel} kernel, "
-                    f"{fb.n_operators} stop operators, {n_sv} support vectors in the expansion, dt {fb.dt_:g} s")
+                    f"{fb.n_operators} stop operators, {expansion}, dt {fb.dt_:g} s")
