@@ -117,6 +117,24 @@ def test_python_fmu_rbf_model_and_serialized_state(models, tmp_path):
     f.freeInstance()
 
 
+_KEEP_ALIVE = []
+
+
+@pytest.fixture(autouse=True)
+def _restore_fmpy_logger_proxy():
+    """fmpy's logging proxy keeps ONE global Python logger; a test that redirects it must put fmpy's back,
+    or the next FMU that logs calls a freed ctypes callback (segfault in an unrelated test)."""
+    yield
+    from fmpy.fmi1 import printLogMessage
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(printLogMessage)
+    _KEEP_ALIVE.append(cb)
+    addLoggerProxy(byref(cb))
+
+
 def _capture_logger():
     from fmpy.fmi1 import calloc, free
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
