@@ -263,3 +263,25 @@ def test_scenario_options_reach_the_master(tmp_path, fmu_dir):
                    [("plant.y0", "ctrl.u1"), ("ctrl.y0", "plant.u0")], H).run(
         0.3, inputs=scn.inputs(), record=["plant.y0", "ctrl.y0", "ctrl.u0"])
     assert not np.array_equal(got.data, plain.data)  # the options changed the run
+
+
+def test_ssp_carries_the_model_file_of_a_native_controller(tmp_path):
+    # a feed-forward controller reading a model file: the package must hold the file, not a path to it
+    pytest.importorskip("lsffc_cosim.control.feedforward")
+    from lsffc_cosim.learning.inverse import InverseHysteresisModel
+
+    t = np.arange(0, 2, H)
+    x = 0.01 * np.sin(2 * np.pi * t) + 0.02
+    model = InverseHysteresisModel(n_operators=4, tune=False, gamma=10.0, sigma2=1.0, max_dual_samples=60)
+    model.fit(x, 3.0 * x, H)
+    model.save(tmp_path / "model")
+    saved = next(p for p in tmp_path.iterdir() if p.name.startswith("model"))
+    (tmp_path / "s.toml").write_text(
+        f'[simulation]\nstep = 0.001\nstop = 0.2\n[components.ff]\nslave = "lssvm-feedforward"\n'
+        f'parameters = {{ model = "{saved.name}" }}\n[inputs."ff.x_des"]\nsignal = "constant"\nvalue = 0.02\n'
+        f'[record]\nvariables = ["ff.u"]\n')
+    assert main(["export-ssp", str(tmp_path / "s.toml"), "--out", str(tmp_path / "s.ssp")]) == 0
+    saved.rename(tmp_path / "moved-away")
+    assert main(["run", str(tmp_path / "s.ssp"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    res = read_results_csv(tmp_path / "o" / "results.csv")
+    assert np.all(np.isfinite(res["ff.u"])) and np.ptp(res["ff.u"]) < 1e-9

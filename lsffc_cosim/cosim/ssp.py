@@ -5,8 +5,9 @@ connectors, inline parameter bindings, connections, default experiment) and ``re
 element for (communication step, algorithm, input signals and files, recorded variables, master options) goes into
 one ``ssc:Annotation`` of type ``org.lsffc-cosim.scenario`` (JSON), with input files copied to
 ``resources/inputs/``. A native slave (``slave = "pidf"``) becomes a component of type
-``application/x-lsffc-cosim-slave`` with source ``lsffc-cosim:pidf``: the SSP then needs lsffc-cosim to run (the
-export warns); a scenario made of FMUs only loads in other SSP tools (tested with libcosim).
+``application/x-lsffc-cosim-slave`` with source ``lsffc-cosim:pidf`` (a model file it reads is copied to
+``resources/files/``): the SSP then needs lsffc-cosim to run (the export warns); a scenario made of FMUs only
+loads in other SSP tools (tested with libcosim).
 
 ``import_ssp(path)`` reads such a package (or any SSP 1.0 with FMU components and inline or ``.ssv`` parameter
 bindings) back into a `Scenario`; the archive is extracted once into the cache (content-addressed).
@@ -26,7 +27,7 @@ from xml.sax.saxutils import escape, quoteattr
 from ..errors import InputError
 from ..paths import cache_dir
 from .master import split_name
-from .scenario import Scenario, scenario_from_dict, scenario_to_dict
+from .scenario import Scenario, _is_path_param, scenario_from_dict, scenario_to_dict
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -77,8 +78,16 @@ def export_ssp(scn: Scenario, out: str | Path, warn=None) -> Path:
             for v in names:
                 conns.append(f'          <ssd:Connector name={quoteattr(v)} kind="{kind}">'
                              f'<ssc:{_ssc_type(types.get(v, "Real"))}/></ssd:Connector>')
+        values = dict(c.parameters)
+        if c.kind == "slave":
+            # files a native slave reads (a model file) travel in the package, referenced relative to it
+            for p, v in values.items():
+                if _is_path_param(p) and isinstance(v, str) and Path(v).is_file():
+                    arc = f"resources/files/{name}-{Path(v).name}"
+                    files[arc] = Path(v)
+                    values[p] = arc
         params = []
-        for p, v in c.parameters.items():
+        for p, v in values.items():
             t, val = _value_xml(v)
             params.append(f'                  <ssv:Parameter name={quoteattr(p)}><ssv:{t} value={quoteattr(val)}/>'
                           f'</ssv:Parameter>')
