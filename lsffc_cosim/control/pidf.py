@@ -196,44 +196,52 @@ class LinearLoop:
 
     def simulate(self, params: dict, r: np.ndarray) -> np.ndarray | None:
         """Measured x[k] for reference r[k] from rest; None if the closed loop is not stable."""
+        out = self.simulate_many(params, [r])
+        return None if out is None else out[0]
+
+    def simulate_many(self, params: dict, refs) -> list[np.ndarray] | None:
+        """`simulate` for several references (each from rest) at once; None if the loop is not stable."""
         A, B, C = self.closed_loop(params)
         lam = np.linalg.eigvals(A)
         if not np.all(np.isfinite(lam)) or np.max(np.abs(lam)) >= 1.0 - 1e-9:
             return None
-        return _block_response(A, B, C, np.asarray(r, float))
+        return _block_response(A, B, C, [np.asarray(r, float) for r in refs])
 
 
-def _block_response(A, B, C, r, block: int = 128):
-    """x[k] = C s[k], s[k+1] = A s[k] + B r[k], s[0] = 0, computed block-wise (lifted system): within a block of
-    L samples y = O s_j + T r_j with O = [C A^i] and T the Toeplitz matrix of the impulse response, and
-    s_{j+1} = A^L s_j + G r_j; only the block-start states are a sequential loop (N/L steps). Exact up to rounding,
-    robust to repeated poles, and fast for long records."""
+def _block_response(A, B, C, refs, block: int = 128) -> list[np.ndarray]:
+    """For each r in ``refs``: x[k] = C s[k], s[k+1] = A s[k] + B r[k], s[0] = 0, computed block-wise (lifted
+    system): within a block of L samples y = O s_j + T r_j with O = [C A^i] and T the Toeplitz matrix of the
+    impulse response, and s_{j+1} = A^L s_j + G r_j; only the block-start states are a sequential loop (N/L steps,
+    all references at once). Exact up to rounding, robust to repeated poles, fast for long records."""
     n = A.shape[0]
     L = int(block)
-    r = np.asarray(r, float)
-    N = r.size
-    nb = -(-N // L)
-    R = np.zeros(nb * L)
-    R[:N] = r
-    R = R.reshape(nb, L)
-    powers = np.empty((L + 1, n, n))
-    powers[0] = np.eye(n)
-    for i in range(1, L + 1):
-        powers[i] = A @ powers[i - 1]
-    O = np.einsum("j,ijk->ik", C[0], powers[:L])              # (L, n): C A^i
+    O = np.empty((L, n))
+    O[0] = C[0]
+    for i in range(1, L):
+        O[i] = O[i - 1] @ A                                    # C A^i
+    g = np.empty((L, n))
+    g[L - 1] = B[:, 0]
+    for j in range(L - 2, -1, -1):
+        g[j] = A @ g[j + 1]                                    # A^(L-1-j) B
+    AL_T = np.linalg.matrix_power(A, L).T
     h = np.concatenate([[0.0], O[: L - 1] @ B[:, 0]])          # h_i = C A^(i-1) B, h_0 = 0
     idx = np.arange(L)[:, None] - np.arange(L)[None, :]
     T = np.where(idx >= 0, h[np.clip(idx, 0, L - 1)], 0.0)     # (L, L) lower-triangular Toeplitz
-    G = np.einsum("ijk,k->ji", powers[L - 1::-1][:L], B[:, 0])  # (n, L): A^(L-1-j) B
-    AL = powers[L]
-    drive = R @ G.T                                            # (nb, n)
-    S = np.empty((nb, n))
-    s = np.zeros(n)
+    sizes = [np.asarray(r).size for r in refs]
+    nb = -(-max(sizes) // L)
+    R = np.zeros((len(refs), nb * L))
+    for i, r in enumerate(refs):
+        R[i, : sizes[i]] = r
+    m = len(refs)
+    R2 = R.reshape(m * nb, L)                                  # 2-D products go to BLAS
+    drive = (R2 @ g).reshape(m, nb, n)
+    S = np.empty((m, nb, n))
+    s = np.zeros((m, n))
     for j in range(nb):
-        S[j] = s
-        s = AL @ s + drive[j]
-    Y = S @ O.T + R @ T.T
-    return Y.reshape(-1)[:N]
+        S[:, j] = s
+        s = s @ AL_T + drive[:, j]
+    Y = (S.reshape(m * nb, n) @ O.T + R2 @ T.T).reshape(m, nb * L)
+    return [Y[i, : sizes[i]] for i in range(m)]
 
 
 def itae(t: np.ndarray, e: np.ndarray) -> float:
@@ -285,6 +293,22 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
     from the best grid point (gains not yet set start at 1e-3 of their scale), restarted from its optimum while
     that improves the cost by more than 0.1 %, within ``max_evaluations``.
     """
+    # the products here are small: one BLAS thread is several times faster than a contended pool
+    with _one_blas_thread():
+        return _tune_pidf(plant, references, dt, tf, gains, max_sensitivity, max_evaluations)
+
+
+def _one_blas_thread():
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional (comes with scikit-learn): without it only the speed differs
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _tune_pidf(plant, references, dt, tf, gains, max_sensitivity, max_evaluations) -> PIDFTuning:
     from scipy.optimize import minimize
 
     A, B, C, D = plant
@@ -307,10 +331,12 @@ def tune_pidf(plant, references: Sequence[np.ndarray], dt: float, *, tf: float |
         n_eval += 1
         if max_sensitivity is not None and not loop.max_sensitivity(params) <= max_sensitivity:
             return math.inf
+        xs = loop.simulate_many(params, refs)
+        if xs is None:
+            return math.inf
         total = 0.0
-        for t, r, nrm in zip(times, refs, norms):
-            x = loop.simulate(params, r)
-            if x is None or not np.all(np.isfinite(x)):
+        for t, r, nrm, x in zip(times, refs, norms, xs):
+            if not np.all(np.isfinite(x)):
                 return math.inf
             total += itae(t, r - x) / nrm
         return total

@@ -203,19 +203,26 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     if cfg.best_variant not in cfg.variants:
         raise InputError(f"best_variant {cfg.best_variant!r} is not one of the variants {sorted(cfg.variants)}")
-    say = (lambda m: log(f"[paper numerical] {m}", progress))
+    say = (lambda m: log(f"[paper numerical {time.perf_counter() - t_start:6.1f} s] {m}", progress))
+    timings: dict[str, float] = {}
+
+    def lap(key: str, t0: float) -> None:
+        timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
 
     from ..plant.build import build_actuator_fmu
     from ..plant.model import linear_state_space
     from ..plant.params import load_params
 
     say(f"building / loading the {cfg.plant} actuator FMU (FMI 2.0 CS, cached)")
+    t0 = time.perf_counter()
     fmu = build_actuator_fmu(cfg.plant, fmi=2, variant=cfg.plant_variant)
+    lap("fmu_build_s", t0)
     runner = Runner(fmu, cfg.dt)
 
     # 1. reference data: Table 1 protocols open loop through the plant FMU
     needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
     data = {}
+    t0 = time.perf_counter()
     for i, n in enumerate(needed):
         p = cfg.protocols[n]
         say(f"step 1/4 open-loop reference {p.label} ({p.equation}, {p.duration:g} s)  [{i + 1}/{len(needed)}]")
@@ -224,6 +231,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     if cfg.untrained is not None:
         say(f"step 1/4 open-loop reference {cfg.untrained.label}")
         chirp = runner.open_loop(cfg.untrained)
+    lap("open_loop_runs_s", t0)
 
     # 2. PIDF: tune on the training references, run on every test set
     params = load_params(cfg.plant)
@@ -233,37 +241,45 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     say(f"step 2/4 tuning the PIDF (ITAE on {len(train_refs)} training references, linearised plant)")
     from ..control.pidf import tune_pidf
 
+    t0 = time.perf_counter()
     tuning = tune_pidf(plant_ss, train_refs, cfg.dt, max_evaluations=cfg.pidf_max_evaluations)
+    lap("pidf_tuning_s", t0)
     say("        gains: " + ", ".join(f"{k}={v:.4g}" for k, v in tuning.parameters.items()))
     tests = sorted({n for s in cfg.models.values() for n in s.test})
     pid = {}
+    t0 = time.perf_counter()
     for i, n in enumerate(tests):
         say(f"step 2/4 PID-controlled plant on {cfg.protocols[n].label}  [{i + 1}/{len(tests)}]")
         t, _, x_ref = data[n]
         pid[n] = runner.pid(tuning.parameters, t, x_ref)[0]
     pid_chirp = runner.pid(tuning.parameters, chirp[0], chirp[2])[0] if chirp is not None else None
+    lap("pid_runs_s", t0)
 
     # 3. LS-SVM models x variants: fit, then feed-forward runs
     ff: dict[tuple[str, int, int | str], np.ndarray] = {}
     variant_info = {}
     extrapolated: list[dict] = []
     for vname, vspec in cfg.variants.items():
-        fit_s = 0.0
+        fit_s = ff_s = 0.0
         for m, spec in cfg.models.items():
             say(f"step 3/4 LS-SVM {vname}: fitting model {m} on Data #{', #'.join(map(str, spec.train))}")
             t0 = time.perf_counter()
             segs = [(data[n][2], data[n][1]) for n in spec.train]
             model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.seed)
             fit_s += time.perf_counter() - t0
+            lap("lssvm_fit_s", t0)
+            t0 = time.perf_counter()
             runs = [(n, data[n]) for n in spec.test] + ([("chirp", chirp)] if chirp is not None else [])
             for n, (t, _, x_ref) in runs:
                 ff[(vname, m, n)], _, notes = runner.feedforward(model, t, x_ref)
                 if notes:
                     extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
                                          "first": notes[0]})
-            say(f"        model {m} ({vname}) done")
+            lap("feedforward_runs_s", t0)
+            ff_s += time.perf_counter() - t0
+            say(f"        model {m} ({vname}): {len(runs)} feed-forward runs done")
         variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
-                               "fit_s": round(fit_s, 2)}
+                               "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2)}
 
     # 4. metrics and report
     say("step 4/4 metrics, Table 3, figures, summary")
@@ -310,7 +326,10 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
                     "elapsed_le_180_s": elapsed <= 180.0},
         "elapsed_s": elapsed,
     }
+    t0 = time.perf_counter()
     _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
+    lap("figures_s", t0)
+    summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
     summary["elapsed_s"] = time.perf_counter() - t_start
     summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
     report.write_table3(out, summary)
