@@ -3,15 +3,16 @@
 #include "fmi2Functions.h"
 #include "fmu_core.c"
 
-static void fmu_log(Comp *c, int is_error, const char *msg) {
+static void fmu_log(Comp *c, int level, const char *msg) {
     fmi2CallbackLogger lg = (fmi2CallbackLogger)c->logger;
     /* the message goes as the format string (hosts like FMPy ignore varargs); '%' is neutralised first */
     char safe[512];
     size_t i;
     for (i = 0; msg[i] && i < sizeof safe - 1; i++) safe[i] = msg[i] == '%' ? '#' : msg[i];
     safe[i] = 0;
-    if (lg) lg((fmi2ComponentEnvironment)c->env, c->name, is_error ? fmi2Error : fmi2OK,
-               is_error ? "logStatusError" : "logAll", safe);
+    if (lg) lg((fmi2ComponentEnvironment)c->env, c->name,
+               level == L_ERROR ? fmi2Error : (level == L_WARNING ? fmi2Warning : fmi2OK),
+               level == L_ERROR ? "logStatusError" : (level == L_WARNING ? "logStatusWarning" : "logAll"), safe);
 }
 
 #define COMP ((Comp *)c)

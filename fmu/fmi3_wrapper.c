@@ -3,9 +3,10 @@
 #include "fmi3Functions.h"
 #include "fmu_core.c"
 
-static void fmu_log(Comp *c, int is_error, const char *msg) {
+static void fmu_log(Comp *c, int level, const char *msg) {
     fmi3LogMessageCallback lg = (fmi3LogMessageCallback)c->logger;
-    if (lg) lg((fmi3InstanceEnvironment)c->env, is_error ? fmi3Error : fmi3OK, is_error ? "logStatusError" : "logAll", msg);
+    if (lg) lg((fmi3InstanceEnvironment)c->env, level == L_ERROR ? fmi3Error : (level == L_WARNING ? fmi3Warning : fmi3OK),
+               level == L_ERROR ? "logStatusError" : (level == L_WARNING ? "logStatusWarning" : "logAll"), msg);
 }
 
 #define COMP ((Comp *)c)

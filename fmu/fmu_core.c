@@ -8,6 +8,10 @@
  * All real variables live in one array r[] indexed by (valueReference - 1): parameters, inputs, outputs,
  * states, derivatives; Booleans in b[] (valueReference - 1 - NR). A snapshot of r, b, time and mode is the
  * whole FMU state, so get/set/serialize state is a plain copy.
+ *
+ * Run-time warnings (model_config.h: NWARN, warn_msg; model_gen.c: m_warn(x,u,p) -> the watched outputs): at
+ * the start of each doStep the watched outputs are evaluated for the current inputs; one that turns non-zero
+ * logs its message once with Warning status (the on/off memory is part of the snapshot).
  */
 #include <math.h>
 #include <stdarg.h>
@@ -29,6 +33,9 @@ typedef struct {
     int b[NB > 0 ? NB : 1];
     double time;
     int mode;
+#if NWARN > 0
+    int warn_on[NWARN]; /* watched output was non-zero at the last doStep */
+#endif
 } Snapshot;
 
 typedef struct Comp {
@@ -55,16 +62,20 @@ typedef struct Comp {
     void *alloc;
 } Comp;
 
-static void fmu_log(Comp *c, int is_error, const char *msg); /* provided by the FMI 2/3 wrapper */
+/* message levels of core_log / fmu_log */
+enum { L_DEBUG = 0, L_ERROR = 1, L_WARNING = 2 };
 
-static void core_log(Comp *c, int is_error, const char *fmt, ...) {
+static void fmu_log(Comp *c, int level, const char *msg); /* provided by the FMI 2/3 wrapper */
+
+/* level L_DEBUG only while debug logging is on; errors and warnings always reach the host's logger */
+static void core_log(Comp *c, int level, const char *fmt, ...) {
     char buf[512];
     va_list ap;
-    if (!is_error && !c->logging_on) return;
+    if (level == L_DEBUG && !c->logging_on) return;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    fmu_log(c, is_error, buf);
+    fmu_log(c, level, buf);
 }
 
 static int core_fail(Comp *c) { c->s.mode = M_ERROR; return 0; }
@@ -77,6 +88,9 @@ static void core_defaults(Comp *c) {
     for (i = 0; i < NB; i++) c->s.b[i] = bool_start[i];
     c->s.time = 0.0;
     c->s.mode = M_INSTANTIATED;
+#if NWARN > 0
+    for (i = 0; i < NWARN; i++) c->s.warn_on[i] = 0;
+#endif
     c->dirty = 1;
 }
 
@@ -308,6 +322,33 @@ static int core_zoh_step(Comp *c, double h) {
 }
 #endif
 
+/* Watched outputs at the start of a step (inputs held over it): log each one that turned non-zero, with the
+ * time and the inputs it depends on. m_warn holds only those outputs' subgraph (a few operations). */
+static void core_warnings(Comp *c, double t) {
+#if NWARN > 0
+    double v[NWARN];
+    int w, k;
+    core_eval(c, m_warn, c->s.r + OFF_X, c->s.r + OFF_U, 0.0, v);
+    for (w = 0; w < NWARN; w++) {
+        int on = v[w] != 0.0;
+        if (on && !c->s.warn_on[w]) {
+            char ins[256] = "";
+            size_t len = 0;
+            for (k = warn_in_first[w]; k < warn_in_first[w + 1] && len < sizeof ins; k++) {
+                int n = snprintf(ins + len, sizeof ins - len, "%s%s = %.6g%s", k > warn_in_first[w] ? ", " : ": ",
+                                 real_names[warn_in[k]], c->s.r[warn_in[k]], warn_in_unit[k]);
+                if (n < 0) break;
+                len += (size_t)n;
+            }
+            core_log(c, L_WARNING, "%s%s at t = %.6g s", warn_msg[w], ins, t);
+        }
+        c->s.warn_on[w] = on;
+    }
+#else
+    (void)c; (void)t;
+#endif
+}
+
 static int core_do_step(Comp *c, double t, double h) {
     int k, n = 1;
     double hs = h;
@@ -317,6 +358,7 @@ static int core_do_step(Comp *c, double t, double h) {
         return core_fail(c);
     }
     core_params(c);
+    core_warnings(c, t);
 #if HAS_ZOH
     if (core_zoh_step(c, h)) goto done;
 #endif

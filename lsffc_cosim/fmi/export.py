@@ -66,9 +66,21 @@ def _rename(f: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, args, f.call(args))
 
 
+def warning_outputs(spec: ModelSpec) -> ca.Function:
+    """``m_warn(x, u, p)``: only the outputs ``spec.warning_list`` watches (CasADi keeps just their subgraph, so
+    the per-step check does not pay for the whole output function)."""
+    f = spec.output.expand() if spec.output.is_a("MXFunction") else spec.output
+    x, u, p = (ca.SX.sym(n, f.numel_in(k)) for k, n in enumerate("xup"))
+    y = f(x, u, p)
+    names = [v.name for v in spec.outputs]
+    return ca.Function("m_warn", [x, u, p], [ca.vertcat(*[y[names.index(o)] for o, _ in spec.warning_list])])
+
+
 def generate_c(spec: ModelSpec, directory: Path) -> tuple[Path, dict[str, int]]:
     """Write ``model_gen.c``; return its path and the work sizes (max over the generated functions)."""
     funcs = [_rename(spec.output, "m_out")]
+    if spec.warning_list:
+        funcs.append(warning_outputs(spec))
     if spec.continuous:
         funcs += [_rename(spec.ode, "m_ode"), rk4_step(spec.ode)]
     if spec.exact_zoh:
@@ -129,6 +141,17 @@ def make_config(layout: Layout, guid: str, sizes: dict[str, int]) -> str:
     lines.append(_carray("int", "bool_start", [int(bool(s.var.start)) for s in layout.bools], str))
     lines.append(_carray("int", "p_map", layout.p_map, str))
     lines.append(_carray("double", "state_nominal", [float(v.nominal) for v in spec.states]))
+    # run-time warnings: message per watched output, and the inputs (index in r[], unit) it depends on directly
+    warn = spec.warning_list
+    outs = [v.name for v in spec.outputs]
+    deps = [layout.out_deps[outs.index(name)][1] for name, _ in warn]
+    lines.append(f"#define NWARN {len(warn)}\n")
+    lines.append(_carray("char *const", "warn_msg", [m for _, m in warn], _cstr))
+    lines.append(_carray("int", "warn_in_first", [sum(len(d) for d in deps[:k]) for k in range(len(warn) + 1)], str))
+    lines.append(_carray("int", "warn_in", [o["u"] + j for d in deps for j in d], str))
+    lines.append(_carray("char *const", "warn_in_unit", [f" {spec.inputs[j].unit}" if spec.inputs[j].unit
+                                                           and spec.inputs[j].unit != "1" else ""
+                                                           for d in deps for j in d], _cstr))
     return "".join(lines).replace("static const char *const", "static const char *const")
 
 

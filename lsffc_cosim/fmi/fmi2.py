@@ -27,6 +27,16 @@ def unit_definitions(layout: Layout, indent: str = "  ") -> str:
     return "\n".join(lines) + "\n"
 
 
+def log_categories(layout: Layout) -> str:
+    """<LogCategories> (the same in FMI 2 and 3); ``logStatusWarning`` only for models with run-time warnings."""
+    cats = [("logStatusError", "errors: bad values, unknown references")]
+    if layout.spec.warning_list:
+        cats.append(("logStatusWarning", "run-time warnings: " + "; ".join(m for _, m in layout.spec.warning_list)))
+    cats.append(("logAll", "debug messages"))
+    return ("  <LogCategories>\n" + "".join(f"    <Category name={q(n)} description={q(d)}/>\n" for n, d in cats)
+            + "  </LogCategories>\n")
+
+
 def causality_attrs(kind: str, continuous: bool) -> str:
     """causality/variability/initial of a layout slot (the same in FMI 2 and 3)."""
     return {
@@ -75,8 +85,7 @@ def model_description(layout: Layout, guid: str, sources: list[str], timestamp: 
              f'    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">\n'
              f'    <SourceFiles>{src}\n    </SourceFiles>\n  </CoSimulation>\n')
     body += unit_definitions(layout)
-    body += ('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad values, unknown references"/>\n'
-             '    <Category name="logAll" description="debug messages"/>\n  </LogCategories>\n')
+    body += log_categories(layout)
     t0, t1, h = spec.default_experiment
     body += f'  <DefaultExperiment startTime={q(fmt(t0))} stopTime={q(fmt(t1))} stepSize={q(fmt(h))}/>\n'
     body += "  <ModelVariables>\n"

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from xml.sax.saxutils import quoteattr as q
 
-from .fmi2 import GENERATION_TOOL, causality_attrs, fmt, real_attrs, unit_definitions
+from .fmi2 import GENERATION_TOOL, causality_attrs, fmt, log_categories, real_attrs, unit_definitions
 from .layout import Layout
 
 
@@ -22,8 +22,7 @@ def model_description(layout: Layout, guid: str, sources: list[str], timestamp: 
     out += (f'  <CoSimulation modelIdentifier={q(spec.name)} {caps} canHandleVariableCommunicationStepSize="true"\n'
             '    providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>\n')
     out += unit_definitions(layout)
-    out += ('  <LogCategories>\n    <Category name="logStatusError" description="errors: bad values, unknown references"/>\n'
-            '    <Category name="logAll" description="debug messages"/>\n  </LogCategories>\n')
+    out += log_categories(layout)
     t0, t1, h = spec.default_experiment
     out += f'  <DefaultExperiment startTime={q(fmt(t0))} stopTime={q(fmt(t1))} stepSize={q(fmt(h))}/>\n'
     out += '  <ModelVariables>\n    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" description="simulation time"/>\n'

@@ -48,6 +48,12 @@ class ModelSpec:
     A, B the Jacobians at the origin, recomputed in C whenever a parameter or h changes. If ``zoh_guard`` is
     negative at the start or at the end of the step (e.g. a saturation became active) that step falls back to
     the RK4 substeps. A Boolean parameter ``cs_exact_zoh`` (default true) switches the exact map off.
+
+    ``warnings``: ``[(output name, message)]``. Each doStep the FMU evaluates those outputs at the step's start
+    (current inputs, state and parameters) and, when one turns non-zero, logs ``message`` once through the FMI
+    logger with Warning status (category ``logStatusWarning``, whatever the debug-logging setting), naming the
+    time and the values of the inputs that output depends on; the next message for that output comes after it
+    returned to zero. The status of doStep stays OK. ``extra["warnings"]`` is read when ``warnings`` is empty.
     """
 
     name: str
@@ -67,10 +73,16 @@ class ModelSpec:
     author: str = "lsffc-cosim"
     version: str = "0.1.0"
     extra: dict = field(default_factory=dict)
+    warnings: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def continuous(self) -> bool:
         return self.ode is not None
+
+    @property
+    def warning_list(self) -> list[tuple[str, str]]:
+        """The run-time warnings in use: ``warnings``, else ``extra["warnings"]``."""
+        return list(self.warnings or self.extra.get("warnings", []))
 
     def check(self) -> None:
         import re
@@ -98,6 +110,12 @@ class ModelSpec:
             raise ValueError(f"model {self.name!r}: exact_zoh needs a continuous model (ode)")
         if self.zoh_guard is not None:
             sizes.append((self.zoh_guard, [nx, nu, npar], 1, "zoh_guard"))
+        outputs = [v.name for v in self.outputs]
+        for w in self.warning_list:
+            if not (isinstance(w, (tuple, list)) and len(w) == 2 and isinstance(w[1], str) and w[1]):
+                raise ValueError(f"model {self.name!r}: warning {w!r} must be (output name, non-empty message)")
+            if w[0] not in outputs:
+                raise ValueError(f"model {self.name!r}: warning on {w[0]!r}, which is not an output {outputs}")
         for f, ins, nout, what in sizes:
             if f.n_in() != len(ins) or f.n_out() != 1:
                 raise ValueError(f"model {self.name!r}: {what} must take {len(ins)} inputs and return 1 output")
