@@ -105,7 +105,7 @@ def test_three_dof_against_scipy_zoh(integrator):
 
 
 @pytest.mark.parametrize("integrator", INTEGRATORS)
-def test_transition_matrix_reproduces_the_formulas(integrator):
+def test_transition_matrix_reproduces_stepping(integrator):
     s = load_structure("case2")
     integ = make_integrator(integrator, s.M, s.C, s.K, 1 / 4096, K0_extra=np.diag([1e6, 0, 0]))
     Phi, Gamma = transition_matrices(integ)
@@ -188,12 +188,13 @@ def test_unknown_integrator_is_named():
         StructureSlave(integrator="rk4")
 
 
-def test_casadi_structure_fmu_equals_the_native_slave():
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_casadi_structure_fmu_equals_the_native_slave(integrator):
     from lsffc_cosim.cosim.fmu_slave import FMUSlave
     from lsffc_cosim.hybrid.structure_fmu import build_structure_fmu
 
-    fmu = FMUSlave(build_structure_fmu("case2"), "s")
-    nat = StructureSlave("n", "case2", integrator="exact")
+    fmu = FMUSlave(build_structure_fmu("case2", integrator=integrator), "s")
+    nat = StructureSlave("n", "case2", integrator=integrator)
     rng = np.random.default_rng(2)
     fmu.setup(0.0)
     nat.setup(0.0)

@@ -12,11 +12,14 @@ in the displacement sent to the specimen; they differ in how they treat the spec
   gamma = (1 - 2 alpha) / 2; the numerical stiffness is exact, the specimen's is corrected with its estimate.
 * ``exact``: the exact zero-order-hold discretisation of the continuous state space (matrix exponential).
 
-Each integrator is linear in (state, f), so `transition_matrices` turns one step into ``s1 = Phi s + Gamma f``:
-a slave then steps with one matrix-vector product and no allocation.
+The step schemes are written once, symbolically in CasADi (`step_function`: state, force, step size -> next
+state); the numeric `step`, the transition matrices and the structure FMU's discrete update are all generated from
+it. Each scheme is linear in (state, f), so `transition_matrices` (its Jacobians) turns one step into
+``s1 = Phi s + Gamma f``: a slave then steps with one matrix-vector product and no allocation.
 """
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import scipy.linalg
 
@@ -64,8 +67,31 @@ class _Integrator:
         n = self.n
         self.u, self.v, self.a = (np.array(s[i * n:(i + 1) * n], dtype=float) for i in range(3))
 
-    def step(self, f) -> None:
+    # -- the scheme, once, in CasADi ------------------------------------------------------------------------
+    def _sym(self, s, f, h):
+        """Next state (SX) from state ``s``, force ``f`` and step ``h`` (all symbolic)."""
         raise NotImplementedError
+
+    def _blocks(self, s):
+        n = self.n
+        return [s[i * n:(i + 1) * n] for i in range(s.shape[0] // n)]
+
+    def step_function(self) -> ca.Function:
+        """``step(s, f, h) -> s_next`` as a CasADi function (what the structure FMU's discrete update uses)."""
+        if getattr(self, "_fun", None) is None:
+            ns = self.state_vector().size
+            sx, fx, hx = ca.SX.sym("s", ns), ca.SX.sym("f", self.n), ca.SX.sym("h")
+            self._fun = ca.Function(f"step_{self.name.replace('-', '_')}", [sx, fx, hx], [self._sym(sx, fx, hx)],
+                                    ["s", "f", "h"], ["s_next"])
+        return self._fun
+
+    def step(self, f) -> None:
+        s1 = self.step_function()(self.state_vector(), np.asarray(f, dtype=float), self.dt)
+        self.set_state_vector(np.asarray(s1, dtype=float).ravel())
+
+
+def _dm(a):
+    return ca.DM(np.asarray(a, dtype=float))
 
 
 class NewmarkExplicit(_Integrator):
@@ -75,33 +101,26 @@ class NewmarkExplicit(_Integrator):
         self.gamma = float(gamma)
         super().__init__(M, C, K, dt, **kw)
 
-    def _prepare(self):
-        self._Ainv = np.linalg.inv(self.M + self.gamma * self.dt * self.C)
-
-    def step(self, f):
-        dt, g = self.dt, self.gamma
-        u1 = self.u + dt * self.v + 0.5 * dt * dt * self.a
-        vt = self.v + (1 - g) * dt * self.a
-        a1 = self._Ainv @ (np.asarray(f, dtype=float) - self.K @ u1 - self.C @ vt)
-        self.u, self.v, self.a = u1, vt + g * dt * a1, a1
+    def _sym(self, s, f, h):
+        M, C, K, g = _dm(self.M), _dm(self.C), _dm(self.K), self.gamma
+        u, v, a = self._blocks(s)
+        u1 = u + h * v + 0.5 * h * h * a
+        vt = v + (1 - g) * h * a
+        a1 = ca.solve(M + g * h * C, f - K @ u1 - C @ vt)
+        return ca.vertcat(u1, vt + g * h * a1, a1)
 
 
 class ChenRicles(_Integrator):
     name = "cr"
 
-    def _prepare(self):
-        dt = self.dt
-        K0 = self.K + self.K0_extra
-        C0 = self.C + self.C0_extra
-        self.alpha = np.linalg.solve(4 * self.M + 2 * dt * C0 + dt * dt * K0, 4 * self.M)
-
-    def step(self, f):
-        dt = self.dt
-        aa = self.alpha @ self.a
-        v1 = self.v + dt * aa
-        u1 = self.u + dt * self.v + dt * dt * aa
-        self.a = self._Minv @ (np.asarray(f, dtype=float) - self.C @ v1 - self.K @ u1)
-        self.u, self.v = u1, v1
+    def _sym(self, s, f, h):
+        M, C, K = _dm(self.M), _dm(self.C), _dm(self.K)
+        K0, C0 = _dm(self.K + self.K0_extra), _dm(self.C + self.C0_extra)
+        u, v, a = self._blocks(s)
+        aa = ca.solve(4 * M + 2 * h * C0 + h * h * K0, 4 * (M @ a))     # alpha1 a = alpha2 a
+        v1 = v + h * aa
+        u1 = u + h * v + h * h * aa
+        return ca.vertcat(u1, v1, ca.solve(M, f - C @ v1 - K @ u1))
 
 
 class AlphaOS(_Integrator):
@@ -115,11 +134,6 @@ class AlphaOS(_Integrator):
         self.gamma = (1 - 2 * alpha) / 2
         super().__init__(M, C, K, dt, **kw)
 
-    def _prepare(self):
-        dt, al, b, g = self.dt, self.alpha, self.beta, self.gamma
-        Mhat = self.M + (1 + al) * g * dt * self.C + (1 + al) * b * dt * dt * (self.K + self.K0_extra)
-        self._Mhat_inv = np.linalg.inv(Mhat)
-
     def state_vector(self):
         return np.concatenate([self.u, self.v, self.a, self._f_prev])
 
@@ -128,17 +142,17 @@ class AlphaOS(_Integrator):
         n = self.n
         self._f_prev = np.array(s[3 * n:4 * n], dtype=float)
 
-    def step(self, f):
-        dt, al, b, g = self.dt, self.alpha, self.beta, self.gamma
-        f = np.asarray(f, dtype=float)
-        ut = self.u + dt * self.v + 0.5 * dt * dt * (1 - 2 * b) * self.a
-        vt = self.v + (1 - g) * dt * self.a
-        # previous corrected restoring force: numerical K u exactly, specimen correction K0_extra beta dt^2 a
-        r_prev = self.C @ self.v + self.K @ self.u + b * dt * dt * (self.K0_extra @ self.a)
-        rhs = (1 + al) * f - al * self._f_prev - (1 + al) * (self.C @ vt + self.K @ ut) + al * r_prev
-        a1 = self._Mhat_inv @ rhs
-        self.u, self.v, self.a = ut + b * dt * dt * a1, vt + g * dt * a1, a1
-        self._f_prev = f.copy()
+    def _sym(self, s, f, h):
+        al, b, g = self.alpha, self.beta, self.gamma
+        M, C, K, KE = _dm(self.M), _dm(self.C), _dm(self.K), _dm(self.K0_extra)
+        u, v, a, f_prev = self._blocks(s)
+        ut = u + h * v + 0.5 * h * h * (1 - 2 * b) * a
+        vt = v + (1 - g) * h * a
+        # previous corrected restoring force: numerical K u exactly, specimen correction K0_extra beta h^2 a
+        r_prev = C @ v + K @ u + b * h * h * (KE @ a)
+        rhs = (1 + al) * f - al * f_prev - (1 + al) * (C @ vt + K @ ut) + al * r_prev
+        a1 = ca.solve(M + (1 + al) * g * h * C + (1 + al) * b * h * h * (K + KE), rhs)
+        return ca.vertcat(ut + b * h * h * a1, vt + g * h * a1, a1, f)
 
 
 class ExactZOH(_Integrator):
@@ -188,23 +202,13 @@ def make_integrator(name: str, M, C, K, dt: float, **kw) -> _Integrator:
 
 
 def transition_matrices(integ: _Integrator) -> tuple[np.ndarray, np.ndarray]:
-    """``(Phi, Gamma)`` with ``s1 = Phi s + Gamma f`` for one step (the schemes are linear; probed column by column)."""
-    saved = integ.state_vector().copy()
-    ns, n = saved.size, integ.n
-    Phi = np.empty((ns, ns))
-    Gamma = np.empty((ns, n))
-    zero_f = np.zeros(n)
-    for j in range(ns):
-        s = np.zeros(ns)
-        s[j] = 1.0
-        integ.set_state_vector(s)
-        integ.step(zero_f)
-        Phi[:, j] = integ.state_vector()
-    for j in range(n):
-        integ.set_state_vector(np.zeros(ns))
-        f = np.zeros(n)
-        f[j] = 1.0
-        integ.step(f)
-        Gamma[:, j] = integ.state_vector()
-    integ.set_state_vector(saved)
-    return Phi, Gamma
+    """``(Phi, Gamma)`` with ``s1 = Phi s + Gamma f`` for one step of ``integ.dt`` (the schemes are linear)."""
+    if isinstance(integ, ExactZOH):
+        return integ._Ad.copy(), integ._Bd.copy()
+    fun = integ.step_function()
+    ns = integ.state_vector().size
+    s, f = ca.SX.sym("s", ns), ca.SX.sym("f", integ.n)
+    out = fun(s, f, integ.dt)
+    J = ca.Function("J", [s, f], [ca.jacobian(out, s), ca.jacobian(out, f)])
+    Phi, Gamma = J(np.zeros(ns), np.zeros(integ.n))
+    return np.array(Phi, dtype=float), np.array(Gamma, dtype=float)

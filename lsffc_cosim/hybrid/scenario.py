@@ -128,9 +128,7 @@ def build(setup: HybridSetup, plant=None):
     part = partition(setup.structure, Specimen())
     if setup.structure_fmu:
         from .structure_fmu import build_structure_fmu
-        if setup.integrator != "exact":
-            raise InputError("the structure FMU integrates with the exact ZOH map; use integrator='exact'")
-        structure = FMUSlave(build_structure_fmu(part), "structure")
+        structure = FMUSlave(build_structure_fmu(part, integrator=setup.integrator), "structure")
     else:
         structure = StructureSlave("structure", part, integrator=setup.integrator, dt=setup.dt)
     daq = Sensors("daq", parameters={"seed": int(setup.seed), **({} if setup.noise else
