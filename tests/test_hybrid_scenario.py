@@ -45,6 +45,10 @@ def test_perturbation_reaches_the_fmu_as_lumped_values():
                    plant={"beta1": 430.0, "beta2": 9.5e4, "a3": 2.0, "k_e": 1.25e6})
     run = simulate(HybridSetup(controller="sample", duration=8.0, noise=False, perturbation=pert))
     assert run.J["J2"] == pytest.approx(ref["J"]["J2"], rel=0.05)
+    # taking the actual specimen out of the numerical part makes numerical + physical = the reference structure
+    actual = simulate(HybridSetup(controller="sample", duration=8.0, noise=False, perturbation=pert,
+                                  partition_specimen="actual"))
+    assert actual.J["J6"] < run.J["J6"]
 
 
 def test_integrators_in_the_loop_match_the_exact_one():

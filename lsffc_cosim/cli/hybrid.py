@@ -36,6 +36,9 @@ def register(subparsers) -> None:
     p.add_argument("--integrator", default="exact", choices=["exact", "newmark", "cr", "alpha-os"],
                    help="numerical-substructure integrator (default exact: ZOH state space)")
     p.add_argument("--no-noise", action="store_true", help="switch the sensor noise off")
+    p.add_argument("--partition", default="nominal", choices=["nominal", "actual"],
+                   help="specimen stiffness taken out of the numerical part in perturbed trials: the nominal one "
+                        "(default) or the trial's actual one")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_run)
@@ -52,7 +55,7 @@ def _run(args) -> int:
     s = run_hybrid(structure=args.structure, record=args.record, scale=args.scale, controller=args.controller,
                    trials=args.trials, seed=args.seed, scheduler=args.scheduler, out_dir=args.out,
                    progress=not args.quiet, duration=args.duration, integrator=args.integrator,
-                   noise=not args.no_noise, workers=args.workers)
+                   noise=not args.no_noise, workers=args.workers, partition_specimen=args.partition)
     J = s["J"]
     if J:
         print("J: " + ", ".join(f"{k}={v:.3g}" for k, v in J.items()) + "  (J1 ms, J2-J9 %)")

@@ -116,6 +116,7 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
         "setup": {"structure": _name(structure), "record": _name(record), "scale": scale,
                   "controller": _name(controller), "fs": setup.fs, "duration_s": sim_s, "integrator": integrator,
                   "noise": noise, "seed": int(seed), "trials": trials, "scheduler": scheduler,
+                  "partition_specimen": setup.partition_specimen,
                   "feedforward_model": ff_path},
         "timing": {"wall_s": round(run.wall_s, 3), "us_per_step": round(run.us_per_step, 2),
                    "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},

@@ -54,7 +54,9 @@ class HybridSetup:
     fb_kp: float = 0.2                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
     fb_ki: float = 10.0
     divergence_factor: float = 20.0     # |x_t| beyond this many reference peaks: unstable
-    structure_fmu: bool = False         # the numerical substructure as its CasADi-generated FMU (exact ZOH)
+    structure_fmu: bool = False         # the numerical substructure as its CasADi-generated FMU
+    partition_specimen: str = "nominal"  # "nominal": KN = K - KE(nominal k_e), as a lab that knows only the
+    #                                      nominal specimen; "actual": the trial's perturbed k_e is partitioned out
 
     @property
     def dt(self) -> float:
@@ -125,7 +127,10 @@ def build(setup: HybridSetup, plant=None):
     ag = gm.sample(setup.fs, setup.duration)
     if ag.size < 64:
         raise InputError(f"record {gm.name!r}: {ag.size} samples at {setup.fs} Hz is too short to evaluate")
-    part = partition(setup.structure, Specimen())
+    if setup.partition_specimen not in ("nominal", "actual"):
+        raise InputError(f"partition_specimen must be 'nominal' or 'actual', got {setup.partition_specimen!r}")
+    k_e = (setup.perturbation or {}).get("k_e") if setup.partition_specimen == "actual" else None
+    part = partition(setup.structure, Specimen() if k_e is None else Specimen(k_e=float(k_e)))
     if setup.structure_fmu:
         from .structure_fmu import build_structure_fmu
         structure = FMUSlave(build_structure_fmu(part, integrator=setup.integrator), "structure")
