@@ -16,12 +16,13 @@ Solvers (``solver``):
   eigen-solve if H is numerically not positive definite.
 * ``"primal"`` (linear kernel only): the (d+1) normal equations with unregularised bias, O(N d^2).
 * ``"nystrom"``: fixed-size LS-SVM. M = ``n_components`` prototypes (``prototypes="renyi"``: maximise the
-  quadratic Renyi entropy by random swaps as in LS-SVMlab's fixed-size demo; ``"kmeans"``: Lloyd k-means
-  centres; ``"random"``: a random subset), features phi(x) = K(x, C) U diag(lambda^-1/2) from K(C, C) = U diag(lambda) U'
-  (eigenvalues below ``1e-12 * lambda_max`` dropped), then the primal ridge problem with unregularised bias on
-  those features, accumulated in row chunks (O(N M^2) time, O(M^2 + chunk*M) memory). Unlike LS-SVMlab's AFEm
-  the eigenvalues are not divided by M, so gamma means the same as in the dual: with all N points as prototypes
-  the solution is the exact dual one.
+  quadratic Renyi entropy by min(N, 10000) random swap trials as in LS-SVMlab's fixed-size demo;
+  ``"kmeans"``: 10 Lloyd iterations from a random subset; ``"random"``: a random subset), features
+  phi(x) = K(x, C) U diag(lambda^-1/2) from K(C, C) = U diag(lambda) U' (eigenvalues below
+  ``1e-12 * lambda_max`` dropped), then the primal ridge problem with unregularised bias on those features,
+  accumulated in row chunks as P'(K'K)P (O(N M^2) time, O(M^2 + chunk*M) memory). Unlike LS-SVMlab's AFEm
+  the eigenvalues are not divided by M, so gamma means the same as in the dual: with all N points as
+  prototypes the solution is the exact dual one.
 * ``"auto"``: ``"primal"`` for the linear kernel; ``"dual"`` if N <= ``max_dual_samples`` (default 3000);
   otherwise ``"nystrom"`` with ``n_components`` (default min(N, 1000)). The choice is stored in ``solver_``.
 
@@ -54,12 +55,18 @@ _CHUNK = 4096  # rows per kernel block in Nystrom fitting and in prediction
 _SMALL = 2048  # below this size BLAS threads cost more than they give (and stall badly on a loaded machine)
 
 
+_CONTROLLER = None
+
+
 def blas_single_thread(n: int = 0):
     """Context limiting BLAS to one thread for problems of size n <= _SMALL (a no-op above)."""
+    global _CONTROLLER
     if n > _SMALL:
         return contextlib.nullcontext()
-    from threadpoolctl import threadpool_limits
-    return threadpool_limits(limits=1, user_api="blas")
+    if _CONTROLLER is None:             # scanning the loaded libraries is slow: do it once per process
+        from threadpoolctl import ThreadpoolController
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
 # ----------------------------------------------------------------------------------------------- linear algebra
