@@ -15,6 +15,9 @@ model-specific part is CasADi-generated C plus a generated ``model_config.h``. P
   content under ``cache_dir()/fmu``. Parameter bounds are enforced at set time (fmi2Error and a log message
   naming the variable); NaN/Inf inputs and unknown value references give fmi2Error; FMU state get/set/serialize,
   reset, units, DefaultExperiment and output dependencies (from the CasADi sparsity) come for free.
+  ``ModelSpec.warnings = [(output, message)]``: at each doStep the FMU logs ``message`` once with Warning status
+  (category ``logStatusWarning``, also with debug logging off) when that output turns non-zero, naming the time
+  and the inputs it depends on; doStep still returns OK (used for "input outside the training range").
 * `chost.run_fmu(fmu, inputs, outputs, h, parameters=None, repeat=1, cpu=None) -> HostResult`: run an FMI 2 CS
   FMU in a plain C host (built at run time); ``HostResult.y``, ``.y0``, ``[name]``, ``.us_per_step``.
 
