@@ -259,8 +259,10 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     ff: dict[tuple[str, int, int | str], np.ndarray] = {}
     variant_info = {}
     extrapolated: list[dict] = []
+    vrmse: dict = {}  # RMS error of the predicted voltage against the protocol's voltage (V)
     for vname, vspec in cfg.variants.items():
         fit_s = ff_s = 0.0
+        fitted: dict = {}
         for m, spec in cfg.models.items():
             say(f"step 3/4 LS-SVM {vname}: fitting model {m} on Data #{', #'.join(map(str, spec.train))}")
             t0 = time.perf_counter()
@@ -268,10 +270,14 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
             model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.seed)
             fit_s += time.perf_counter() - t0
             lap("lssvm_fit_s", t0)
+            fitted[m] = {"tuning": getattr(model, "tuning_", None), "solver": getattr(model.regressor_, "solver_", None),
+                         "n_features": len(getattr(model, "feature_names_", []) or [])}
             t0 = time.perf_counter()
             runs = [(n, data[n]) for n in spec.test] + ([("chirp", chirp)] if chirp is not None else [])
             for n, (t, _, x_ref) in runs:
-                ff[(vname, m, n)], _, notes = runner.feedforward(model, t, x_ref)
+                ff[(vname, m, n)], u_ff, notes = runner.feedforward(model, t, x_ref)
+                v_true = data[n][1] if n != "chirp" else chirp[1]
+                vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
                 if notes:
                     extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
                                          "first": notes[0]})
@@ -279,7 +285,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
             ff_s += time.perf_counter() - t0
             say(f"        model {m} ({vname}): {len(runs)} feed-forward runs done")
         variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
-                               "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2)}
+                               "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
 
     # 4. metrics and report
     say("step 4/4 metrics, Table 3, figures, summary")
@@ -291,6 +297,9 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
             row = {"model": m, "test": n, "pid_max_steady_ne_pct": _ne_metrics(p, t, x_ref, pid[n])}
             for vname in cfg.variants:
                 row[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, ff[(vname, m, n)])
+            for vname in cfg.variants:
+                row[f"lssvm_{vname}_voltage_rmse_v"] = vrmse[(vname, m, n)]
+            row["voltage_rms_v"] = float(np.sqrt(np.mean(data[n][1] ** 2)))
             row["lssvm_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
             row["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3.get((m, n))
             rows.append(row)
@@ -309,6 +318,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
                  "pid_max_steady_ne_pct": _ne_metrics(cfg.untrained, t, x_ref, pid_chirp)}
             for vname in cfg.variants:
                 r[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(cfg.untrained, t, x_ref, ff[(vname, m, "chirp")])
+                r[f"lssvm_{vname}_voltage_rmse_v"] = vrmse[(vname, m, "chirp")]
             r["lssvm_max_steady_ne_pct"] = r[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
             untrained.append(r)
 

@@ -82,6 +82,17 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         for v, spec in summary["variants"].items():
             lines.append(f"- `{v}`: {spec.get('description', '')}")
         lines.append("")
+    if variants and all(f"lssvm_{v}_voltage_rmse_v" in r for r in rows for v in variants):
+        lines.append("RMS error of the predicted valve voltage against the protocol's voltage (V), the input side of "
+                     "the same runs (the plant integrates below ~1 rad/s, so a small voltage bias becomes a large "
+                     "displacement drift):")
+        lines.append("")
+        lines.append("| Model | Test data | voltage RMS (V) | " + " | ".join(f"{v} (V)" for v in variants) + " |")
+        lines.append("|---|---|---|" + "---|" * len(variants))
+        for r in rows:
+            lines.append(f"| {r['model']} | Data #{r['test']} | {_fmt(r.get('voltage_rms_v'), 3)} | " +
+                         " | ".join(_fmt(r[f'lssvm_{v}_voltage_rmse_v'], 4) for v in variants) + " |")
+        lines.append("")
     untrained = summary.get("untrained", [])
     if untrained:
         ucols = [("pid_max_steady_ne_pct", "PIDF (%)"), ("lssvm_max_steady_ne_pct", "LS-SVM best (%)")] + \
