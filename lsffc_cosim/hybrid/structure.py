@@ -81,28 +81,38 @@ class StructureSlave(Slave):
     def _setup(self, t0):
         self._T = self._matrix(self.dt)
         ns = self._T.shape[0]
-        self._sw = np.zeros(ns + 2)       # [state, ag, f_e]: the step is one product into a second buffer
-        self._next = np.zeros(ns)
+        # two [state, ag, f_e] buffers: each step writes the product into the other one and swaps
+        self._sw = np.zeros(ns + 2)
+        self._other = np.zeros(ns + 2)
+        self._next = self._sw[:ns]            # view of the current state
+        self._other_state = self._other[:ns]  # view the next product is written to
+        self._nsv = ns
+        self._dof = self.partition.dof
 
     def _do_step(self, t, h):
         T = self._T if h == self.dt else self._matrix(h)
-        sw = self._sw
-        ns = T.shape[0]
-        sw[ns] = self.values["ag"]
-        sw[ns + 1] = self.values["f_e"]
-        np.dot(T, sw, out=self._next)
-        if not np.isfinite(self._next[0]):
+        sw, nxt = self._sw, self._other
+        ns = self._nsv
+        v = self.values
+        sw[ns] = v["ag"]
+        sw[ns + 1] = v["f_e"]
+        np.dot(T, sw, out=self._other_state)          # into the other buffer: no copy
+        self._sw, self._other = nxt, sw
+        self._other_state, self._next = self._next, self._other_state
+        x = self._next.tolist()
+        if x[0] != x[0] or abs(x[0]) == float("inf"):
             from ..errors import RunError
             raise RunError(f"{self.name}: the numerical substructure diverged at t = {t + h:.4f} s")
-        sw[:ns] = self._next
-        self._publish()
+        for i, key in enumerate(self._floor_names):
+            v[key] = x[i]
+        v["x_t"] = x[self._dof]
 
     def _publish(self):
         # outputs are functions of the state only: refreshed when the state changes, not on every set()
-        v, sw = self.values, self._sw
+        v, x = self.values, self._sw.tolist()
         for i, key in enumerate(self._floor_names):
-            v[key] = float(sw[i])
-        v["x_t"] = float(sw[self.partition.dof])
+            v[key] = x[i]
+        v["x_t"] = x[self._dof]
 
     def step(self, t, h):
         self._do_step(t, h)
@@ -136,6 +146,8 @@ class StructureSlave(Slave):
 
     def _set_internal(self, internal):
         self._sw[:] = internal
+        self._next = self._sw[:self._nsv]
+        self._other_state = self._other[:self._nsv]
         self._publish()
 
     @property
