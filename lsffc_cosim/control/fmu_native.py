@@ -10,13 +10,13 @@ Variables of the feed-forward FMU: input ``x_des`` (m); outputs ``u`` (unit of t
 ``u_max``; the feature memory as discrete states (``state_*``).
 
 Like the in-process controller, the derivative feature uses the model's sample time ``dt_`` (the
-DefaultExperiment step): run the FMU at that communication step (the in-process and Python-FMU controllers also
-warn when a step differs; the native FMU cannot report it until the wrapper can log warnings, see below).
+DefaultExperiment step): run the FMU at that communication step (the in-process and Python-FMU controllers
+warn when a step differs; the native FMU does not check the step).
 
-Out-of-range warnings: the controller declares ``warnings = [("x_des_out_of_range", message)]``; they are handed
-to the exporter (``ModelSpec.extra["warnings"]``, and a ``ModelSpec.warnings`` field when the exporter has one) so
-the generic C wrapper can log them with warning status. Until the wrapper does, a host sees the excursion in the
-``x_des_out_of_range`` output; the Python FMU logs it through the FMI logger.
+Out-of-range warnings: the controller declares ``warnings = [("x_des_out_of_range", message)]``, passed as
+``ModelSpec.warnings``; at each doStep the FMU logs the message once per excursion through the FMI logger
+(fmi2Warning/fmi3Warning, category ``logStatusWarning``, also with debug logging off), naming x_des and t; doStep
+stays OK.
 """
 from __future__ import annotations
 
