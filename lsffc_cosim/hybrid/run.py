@@ -67,11 +67,12 @@ def validate(setup: HybridSetup) -> None:
 
 def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm", trials=0, seed=0,
                scheduler=None, out_dir="hybrid-out", progress=True, duration=None, integrator="exact",
-               noise=True, workers=None, feedforward=None, **setup_options) -> dict:
+               noise=True, workers=None, feedforward=None, training="bln", **setup_options) -> dict:
     """Run the nominal hybrid simulation and ``trials`` perturbed ones; write the report; return the summary.
 
     ``feedforward``: a fitted model or model file for ``lssvm``/``lssvm+fb`` (default: trained here on the
-    nominal rig's response to band-limited noise, cached). ``setup_options``: further `HybridSetup` fields.
+    nominal rig's response to ``training`` = "bln" (band-limited noise 0.1-20 Hz) or "chirp" (0.1-20 Hz), cached).
+    ``setup_options``: further `HybridSetup` fields.
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -85,12 +86,16 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     setup = HybridSetup(structure=structure, record=record, scale=scale, controller=controller, duration=duration,
                         integrator=integrator, noise=noise, seed=int(seed), **setup_options)
     validate(setup)
+    from .feedforward import EXCITATIONS
+    if training not in EXCITATIONS:
+        raise InputError(f"training excitation must be one of {', '.join(EXCITATIONS)}, got {training!r}")
     t_start = time.perf_counter()
     ff_path = None
     if isinstance(controller, str) and controller.startswith("lssvm"):
         from .feedforward import train_feedforward
 
-        model = feedforward if feedforward is not None else train_feedforward(progress=progress)
+        model = feedforward if feedforward is not None else train_feedforward(excitation=training,
+                                                                              progress=progress)
         if isinstance(model, (str, Path)):
             ff_path = str(model)
         else:
@@ -117,7 +122,8 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                   "controller": _name(controller), "fs": setup.fs, "duration_s": sim_s, "integrator": integrator,
                   "noise": noise, "seed": int(seed), "trials": trials, "scheduler": scheduler,
                   "partition_specimen": setup.partition_specimen,
-                  "feedforward_model": ff_path},
+                  "feedforward_model": ff_path,
+                  "training": training if ff_path and feedforward is None else None},
         "timing": {"wall_s": round(run.wall_s, 3), "us_per_step": round(run.us_per_step, 2),
                    "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},
     }
