@@ -51,7 +51,7 @@ def test_report_writers(tmp_path):
     s = _summary()
     md, csv_path = report.write_table3(tmp_path, s)
     text = md.read_text()
-    assert "| 1 | Data #2 | 1.50 | 0.25 | 0.25 | 0.51 |" in text
+    assert "| 1 | Data #2 | 1.500 | 0.250 | 0.250 | 0.510 |" in text
     lines = csv_path.read_text().splitlines()
     assert lines[0] == ("model,test,pid_max_steady_ne_pct,lssvm_max_steady_ne_pct,lssvm_a_max_steady_ne_pct,"
                         "paper_lssvm_max_steady_ne_pct")

@@ -395,7 +395,8 @@ def _tune_pidf(plant, references, dt, tf, gains, max_sensitivity, max_evaluation
     params = {k: float(v) for k, v in params.items()}
     return PIDFTuning(parameters=params, cost=float(final), n_evaluations=n_eval,
                       method="ITAE on training references, linear ZOH closed loop, Ms <= "
-                             f"{max_sensitivity}; grid kp x ki then Nelder-Mead in log10 gains")
+                             f"{max_sensitivity}; grid kp x ki, coordinate grids kf/kr/kd, restarted "
+                             "Nelder-Mead in log10 gains")
 
 
 def _gain_scale(A, B, C, refs, dt) -> float:

@@ -27,7 +27,7 @@ def write_atomic(path: Path, data: str | bytes) -> Path:
     return path
 
 
-def _fmt(v, digits: int = 2) -> str:
+def _fmt(v, digits: int = 3) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     return f"{v:.{digits}f}"
