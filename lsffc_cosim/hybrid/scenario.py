@@ -17,7 +17,7 @@ measurement, and its output ``u`` is the command.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
