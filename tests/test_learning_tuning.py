@@ -173,3 +173,12 @@ def test_multi_output_cost_is_mean_of_per_output_costs():
     for a, b, c in zip(hm["history"], h0["history"], h1["history"]):
         assert a["gamma"] == b["gamma"] == c["gamma"]
         assert abs(a["cost"] - 0.5 * (b["cost"] + c["cost"])) <= 1e-8 * a["cost"]
+
+
+def test_poly_kernel_tunes_gamma_and_coef0():
+    X, y, Z, ys = standardized(n=40, seed=10)
+    est, h = tune(LSSVR(kernel="poly", degree=2), X, y, cost="loo", random_state=0)
+    assert set(h["best_params"]) == {"gamma", "coef0"} and est.degree == 2
+    loo = [np.array([i]) for i in range(40)]
+    ref = brute_fold_mse(Z, ys, loo, kernel="poly", degree=2, solver="dual", **h["best_params"]) * y.var()
+    assert abs(h["best_cost"] - ref) <= 1e-8 * ref

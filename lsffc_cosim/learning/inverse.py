@@ -188,10 +188,10 @@ class InverseHysteresisModel:
             tuned, hist = tune_fn(probe, F[rows], V[rows], cost=self.cost, folds=self.folds,
                                   blocked=self.blocked, method=self.tune_method, random_state=self.random_state,
                                   refit=False, verbose=self.verbose)
-            est.set_params(gamma=hist["best_params"]["gamma"], sigma2=hist["best_params"].get("sigma2", sigma2))
+            est.set_params(**hist["best_params"])
             self.tuning_ = {"cost": self.cost, "best_cost": float(hist["best_cost"]),
                             "n_evaluations": int(len(hist["history"])), "gamma": float(est.gamma),
-                            "sigma2": float(est.sigma2), "n_rows": int(rows.size)}
+                            "sigma2": float(est.sigma2), "coef0": float(est.coef0), "n_rows": int(rows.size)}
             self.tuning_history_ = hist
         est.fit(F, V)
         self.regressor_ = est

@@ -30,7 +30,7 @@ For ``kind = "InverseHysteresisModel"``, ``model`` holds (see `inverse` for the 
   ``coef`` (primal: f(z) = z @ coef + b) or ``support_vectors`` + ``alpha`` (f(z) = K(z, SV) @ alpha + b), plus
   ``projection`` and ``coef`` for Nystrom;
 * ``ranges``: ``x`` [lo, hi], ``v`` [lo, hi], ``extra`` [[lo, hi], ...], ``output_clip`` [lo, hi] or null;
-* ``tuning``: null or ``{"cost", "best_cost", "n_evaluations", "gamma", "sigma2", "n_rows"}``.
+* ``tuning``: null or ``{"cost", "best_cost", "n_evaluations", "gamma", "sigma2", "coef0", "n_rows"}``.
 
 Errors: a missing file raises FileNotFoundError; a truncated/corrupt archive, a wrong ``format``, a newer
 ``format_version``, a checksum mismatch, a missing or extra array, or a wrong shape/dtype raise ValueError naming

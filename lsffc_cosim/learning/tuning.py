@@ -1,7 +1,7 @@
 """`tune`: hyperparameter search for `LSSVR` with exact, fast cost functions.
 
-Search space: natural logarithms of ``gamma`` (all kernels) and ``sigma2`` (RBF only; linear and poly tune gamma
-only, poly keeps ``degree``/``coef0``). Costs are MSEs in the original units of y (LS-SVMlab post-processes
+Search space: natural logarithms of ``gamma`` (all kernels) and of the kernel's second parameter: ``sigma2``
+(RBF) or ``coef0`` (poly, LS-SVMlab's t; the integer ``degree`` stays fixed); the linear kernel tunes gamma only. Costs are MSEs in the original units of y (LS-SVMlab post-processes
 before ``mse``):
 
 * ``"loo"``: closed-form leave-one-out. Dual: r_i = alpha_i / C_ii with C = H^-1 - nu nu'/(1'nu), H = K + I/gamma,
@@ -161,11 +161,11 @@ def _grid(objective, dim):
 
 def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simplex", random_state=None,
          refit=True, csa_options=None, simplex_options=None, verbose=False):
-    """Tune ``gamma`` (and ``sigma2`` for RBF) of an `LSSVR`; see the module docstring.
+    """Tune ``gamma`` (and ``sigma2`` for RBF, ``coef0`` for poly) of an `LSSVR`; see the module docstring.
 
     Returns ``(estimator, history)``: a clone refitted on (X, y) with the best parameters (unfitted clone if
     ``refit=False``) and a dict with ``best_params``, ``best_cost`` (original y units), ``history`` (list of
-    dicts ``{"gamma", "sigma2", "cost", "stage"}`` in evaluation order), ``cost``, ``folds``, ``blocked``,
+    dicts ``{"gamma", "sigma2" | "coef0", "cost", "stage"}`` in evaluation order), ``cost``, ``folds``, ``blocked``,
     ``method``, ``solver``. ``verbose`` shows a progress line on stderr (`lsffc_cosim.progress`).
     """
     if not isinstance(estimator, LSSVR):
@@ -190,28 +190,34 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
     fold_idx = make_folds(N, folds, blocked, rng) if cost == "cv" else None
     solver = est._choose_solver(N)
     kp = est._kernel_params()
-    tune_sigma = est.kernel == "rbf"
-    dim = 2 if tune_sigma else 1
+    second = {"rbf": "sigma2", "poly": "coef0"}.get(est.kernel)     # the tuned kernel parameter, if any
+    dim = 2 if second else 1
 
-    # cost(gamma, sigma2) in standardised units; multiplied back per output into original units (mean over y)
+    # raw_cost(gamma, second parameter) -> MSE in original y units, inputs standardised
     if solver == "primal":
         with blas_single_thread():
             pc = PrimalCost(Z, Ys, cost, fold_idx)
 
-        def raw_cost(g, s2):
+        def raw_cost(g, p2):
             return pc(g)
     elif solver == "dual":
-        base = squared_distances(Z, Z) if est.kernel == "rbf" else kernel_matrix(Z, Z, **kp)
+        # reused across evaluations: squared distances (RBF) or the linear Gram Z Z' (linear, poly)
+        base = squared_distances(Z, Z) if est.kernel == "rbf" else Z @ Z.T
 
-        def raw_cost(g, s2):
-            K = kernel_from_sqdist(base, s2) if est.kernel == "rbf" else base
+        def raw_cost(g, p2):
+            if est.kernel == "rbf":
+                K = kernel_from_sqdist(base, p2)
+            elif est.kernel == "poly":
+                K = (base + p2) ** kp["degree"]
+            else:
+                K = base
             return dual_cost(K, Ys, g, cost, fold_idx)
     else:
         M = min(N, est.n_components if est.n_components is not None else 1000)
         C = select_prototypes(Z, M, est.prototypes, rng=np.random.default_rng(est.random_state), **kp)
 
-        def raw_cost(g, s2):
-            kk = {**kp, "sigma2": s2}
+        def raw_cost(g, p2):
+            kk = {**kp, second: p2} if second else kp
             lam, U = np.linalg.eigh(kernel_matrix(C, C, **kk))
             keep = lam > 1e-12 * max(lam.max(), 1e-300)
             Phi = kernel_matrix(Z, C, **kk) @ (U[:, keep] / np.sqrt(lam[keep]))
@@ -231,17 +237,19 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
             val = cache[key]
         else:
             g = math.exp(logp[0])
-            s2 = math.exp(logp[1]) if tune_sigma else float(est.sigma2)
+            p2 = math.exp(logp[1]) if second else None
             try:
-                val = raw_cost(g, s2)
+                val = raw_cost(g, p2)
             except (np.linalg.LinAlgError, FloatingPointError, ValueError):
                 val = math.inf
             if not math.isfinite(val):
                 val = math.inf
             cache[key] = val
-        history.append({"gamma": math.exp(logp[0]),
-                        "sigma2": math.exp(logp[1]) if tune_sigma else float(est.sigma2),
-                        "cost": val, "stage": stage})
+        entry = {"gamma": math.exp(logp[0])}
+        if second:
+            entry[second] = math.exp(logp[1])
+        entry.update(cost=val, stage=stage)
+        history.append(entry)
         bar.update(len(history), f"best {min(h['cost'] for h in history):.4g}")
         return val
 
@@ -263,8 +271,8 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
                     best_x, best_f = np.clip(res.x, -50, 50), float(res.fun)
     bar.close(f"best {best_f:.4g}")
     best = {"gamma": math.exp(best_x[0])}
-    if tune_sigma:
-        best["sigma2"] = math.exp(best_x[1])
+    if second:
+        best[second] = math.exp(best_x[1])
     out = clone(estimator).set_params(**best)
     if refit:
         out.fit(X, Yv)
