@@ -148,7 +148,8 @@ def plot_ne_figure(path: Path, title: str, panels: list[dict]) -> Path:
     """One figure in the style of the paper's Figs. 8-10: normalized error (%) against time, PID vs LS-SVM.
 
     ``panels``: ``{"label", "t", "ne_pid", "ne_lssvm", "steady_start"}`` (NE as fractions), optionally
-    ``"lssvm_label"`` and ``"extra": [(label, ne), ...]`` (further dashed traces, e.g. other LS-SVM variants).
+    ``"lssvm_label"`` and ``"extra": [(label, ne), ...]``: further LS-SVM variants, drawn in a second column
+    beside the PID on their own scale (so a large error does not flatten the first column).
     """
     import matplotlib
 
@@ -156,27 +157,27 @@ def plot_ne_figure(path: Path, title: str, panels: list[dict]) -> Path:
     import matplotlib.pyplot as plt
 
     n = max(len(panels), 1)
-    fig, axes = plt.subplots(n, 1, figsize=(8, 2.6 * n), squeeze=False)
-    for ax, p in zip(axes[:, 0], panels):
-        ax.plot(p["t"], 100 * np.asarray(p["ne_pid"]), lw=0.9, label="PID-controlled")
-        ax.plot(p["t"], 100 * np.asarray(p["ne_lssvm"]), lw=0.9, label=p.get("lssvm_label", "LS-SVM feed-forward"))
-        main = max(np.max(np.abs(p["ne_pid"])), np.max(np.abs(p["ne_lssvm"])), 1e-12) * 100
-        for label, ne in p.get("extra", []):
-            ne = 100 * np.asarray(ne)
-            off = np.max(np.abs(ne)) > 1.3 * main
-            ax.plot(p["t"], np.clip(ne, -1.3 * main, 1.3 * main), lw=0.8, ls="--",
-                    label=label + (" (clipped, off scale)" if off else ""))
-        ax.set_ylim(-1.35 * main, 1.35 * main)
-        if p.get("steady_start") is not None:
-            ax.axvline(p["steady_start"], color="0.5", ls=":", lw=0.8, label="steady state from")
-        ax.set_title(p["label"], fontsize=9)
-        ax.set_ylabel("NE (%)")
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("time (s)")
-    axes[0, 0].legend(fontsize=8, loc="upper right")
+    ncol = 2 if any(p.get("extra") for p in panels) else 1
+    fig, axes = plt.subplots(n, ncol, figsize=(8 * ncol if ncol == 1 else 13, 2.6 * n), squeeze=False)
+    for row, p in zip(axes, panels):
+        traces = [[(p.get("lssvm_label", "LS-SVM feed-forward"), p["ne_lssvm"])]]
+        if ncol == 2:
+            traces.append(list(p.get("extra", [])))
+        for ax, tr in zip(row, traces):
+            ax.plot(p["t"], 100 * np.asarray(p["ne_pid"]), lw=0.9, label="PID-controlled")
+            for label, ne in tr:
+                ax.plot(p["t"], 100 * np.asarray(ne), lw=0.9, label=label)
+            if p.get("steady_start") is not None:
+                ax.axvline(p["steady_start"], color="0.5", ls=":", lw=0.8, label="steady state from")
+            ax.set_title(p["label"], fontsize=9)
+            ax.set_ylabel("NE (%)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     return write_atomic(Path(path), buf.getvalue())
