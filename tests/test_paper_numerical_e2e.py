@@ -45,7 +45,7 @@ def study(tmp_path_factory):
 def test_files_and_schema(study):
     out, cfg, summary = study
     for name in ("table3.md", "table3.csv", "summary.json", "fig8_model1.png", "fig9_model2.png",
-                 "fig10_model3.png", "fig_untrained_chirp.png"):
+                 "fig10_model3.png", "fig_untrained_chirp.png", "timeseries.npz"):
         assert (out / name).stat().st_size > 0, name
     assert not list(out.glob("*.tmp*"))
     on_disk = json.loads((out / "summary.json").read_text())
@@ -68,6 +68,10 @@ def test_files_and_schema(study):
         rows = list(csv.DictReader(fh))
     assert float(rows[3]["lssvm_max_steady_ne_pct"]) == summary["rows"][3]["lssvm_max_steady_ne_pct"]
     assert rows[-1]["test"] == "mean"
+    with np.load(out / "timeseries.npz", allow_pickle=False) as ts:
+        t, x_ref, x_ff = ts["data12_t"], ts["data12_x_ref"], ts["model3_linear-lags5_data12_x_ff"]
+        p = cfg.protocols[12]
+        assert max_steady_ne_pct(t, x_ref, x_ff, p.period, p.skip_cycles) == summary["rows"][5]["lssvm_max_steady_ne_pct"]
     md = (out / "table3.md").read_text()
     assert "| 3 | Data #13 |" in md and "chirp" in md
 

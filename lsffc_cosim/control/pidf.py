@@ -25,6 +25,7 @@ Without saturation this is exactly ``scipy.signal.cont2discrete(..., method="zoh
 which the tests use as the independent reference.
 
 Public parameters (names, units, defaults) are `PIDF.parameters`; inputs ``x_ref``, ``x``; output ``u``.
+Parameters are read at ``setup`` (as FMI parameters are fixed after initialisation).
 
 `tune_pidf` is the reproducible tuning method: minimise the time-weighted ITAE of the closed loop formed by the
 discrete PIDF and the exact ZOH discretisation of a linear plant model (a practitioner's identified model; here the

@@ -191,7 +191,8 @@ def _ne_metrics(protocol: Protocol, t, x_ref, x):
 
 
 def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None) -> dict:
-    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json); returns the summary."""
+    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
+    the summary."""
     t_start = time.perf_counter()
     cfg = config or (quick_config() if quick else StudyConfig())
     out = Path(out_dir)
@@ -338,6 +339,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     }
     t0 = time.perf_counter()
     _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
+    report.write_arrays(out / "timeseries.npz", _timeseries(data, pid, ff, chirp, pid_chirp))
     lap("figures_s", t0)
     summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
     summary["elapsed_s"] = time.perf_counter() - t_start
@@ -378,3 +380,18 @@ def _extra(cfg: StudyConfig, ff, m, n, x_ref):
     if cfg.best_variant == "paper" or "paper" not in cfg.variants:
         return []
     return [("LS-SVM feed-forward (paper configuration)", normalized_error(x_ref, ff[("paper", m, n)]))]
+
+
+def _timeseries(data, pid, ff, chirp, pid_chirp) -> dict:
+    """Every recorded signal of the study: ``data<N>_{t,v,x_ref,x_pid}``, ``model<M>_<variant>_data<N>_x_ff``
+    (``chirp_...`` for the untrained excitation); SI units, V for the voltage."""
+    arrays = {}
+    for n, (t, v, x) in data.items():
+        arrays.update({f"data{n}_t": t, f"data{n}_v": v, f"data{n}_x_ref": x})
+        if n in pid:
+            arrays[f"data{n}_x_pid"] = pid[n]
+    if chirp is not None:
+        arrays.update({"chirp_t": chirp[0], "chirp_v": chirp[1], "chirp_x_ref": chirp[2], "chirp_x_pid": pid_chirp})
+    for (vname, m, n), x in ff.items():
+        arrays[f"model{m}_{vname}_{'chirp' if n == 'chirp' else f'data{n}'}_x_ff"] = x
+    return arrays

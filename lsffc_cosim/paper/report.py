@@ -128,6 +128,13 @@ def _csv_num(v) -> str:
     return repr(float(v))
 
 
+def write_arrays(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:
+    """Plain-array NPZ (readable with ``allow_pickle=False``), written atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
+    return write_atomic(Path(path), buf.getvalue())
+
+
 def write_summary(out_dir: Path, summary: Mapping) -> Path:
     return write_atomic(Path(out_dir) / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
 
