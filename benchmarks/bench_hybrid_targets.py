@@ -57,15 +57,17 @@ def main():
             print(f"| {c} | {k} | {a:.4g} | {b:.4g} | {rel:.2f} |", flush=True)
 
     print("\n## Speed: Kobe, first 50 s at 4096 Hz (204 800 steps), Python master path\n")
-    print("| controller | structure | wall s | us/step | x real time |")
-    print("|---|---|---|---|---|")
+    print("| controller | structure | feed-forward | wall s | us/step | x real time |")
+    print("|---|---|---|---|---|---|")
     sdur = 15.0 if args.quick else 50.0
-    for name in ("poly", "sample", "lssvm"):
-        for fmu in (False, True):
-            run = simulate(HybridSetup(record="kobe", controller=name, duration=sdur, feedforward=model,
-                                       structure_fmu=fmu))
-            print(f"| {name} | {'CasADi FMU' if fmu else 'native slave'} | {run.wall_s:.2f} | {run.us_per_step:.1f} "
-                  f"| {sdur / run.wall_s:.1f} |", flush=True)
+    rows = [(c, fmu, "-") for c in ("poly", "sample") for fmu in (False, True)]
+    rows += [("lssvm", fmu, ff) for ff in ("slave", "fmu") for fmu in (False, True)]
+    for name, fmu, ff in rows:
+        run = simulate(HybridSetup(record="kobe", controller=name, duration=sdur, feedforward=model,
+                                   structure_fmu=fmu, feedforward_backend=ff if ff != "-" else "fmu"))
+        ffname = {"-": "-", "slave": "Python slave", "fmu": "native C FMU"}[ff]
+        print(f"| {name} | {'CasADi FMU' if fmu else 'native slave'} | {ffname} | {run.wall_s:.2f} | "
+              f"{run.us_per_step:.1f} | {sdur / run.wall_s:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,12 @@ def test_feedforward_with_feedback_runs_and_stays_close(ff_model):
     assert run.stable and run.J["J1"] <= 0.5 and run.J["J4"] <= 5.0
 
 
+def test_feedforward_fmu_and_python_slave_are_bit_identical(ff_model):
+    a = simulate(HybridSetup(controller="lssvm", duration=6.5, feedforward=ff_model, feedforward_backend="fmu"))
+    b = simulate(HybridSetup(controller="lssvm", duration=6.5, feedforward=ff_model, feedforward_backend="slave"))
+    assert a.J == b.J and np.array_equal(a.signals["u"], b.signals["u"])
+
+
 def test_trials_are_seeded_and_order_free():
     base = HybridSetup(controller="sample", duration=6.5)
     a = trial_setups(base, 5, seed=3)

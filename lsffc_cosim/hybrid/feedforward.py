@@ -11,8 +11,10 @@ The default model is linear-kernel LS-SVM (primal) on [x, filtered xdot, 40 lags
 linear, so hysteresis features (stop operators) add nothing there; ``model_params`` overrides any of it (e.g. an
 RBF kernel with stop operators for a nonlinear rig). Trained models are cached by content in ``cache_dir()``.
 
-Controllers: `FeedForwardController` (control.feedforward) alone, or plus `FeedbackCorrection`:
-u = u_ff + kp e + ki int(e), e = x_t - x_m (PI by Tustin).
+Controllers: the feed-forward alone, or plus `FeedbackCorrection`: u = u_ff + kp e + ki int(e), e = x_t - x_m (PI
+by Tustin). The feed-forward runs as the native C FMU generated from the fitted model by
+`lsffc_cosim.control.fmu_native` (``backend="fmu"``, default: bit-identical to the Python slave and about three
+times cheaper per step) or as the Python `FeedForwardController` slave (``backend="slave"``).
 """
 from __future__ import annotations
 
@@ -146,11 +148,22 @@ def load_feedforward(model: Any):
     return model
 
 
-def controller_components(model: Any, dt: float, feedback: bool, kp: float, ki: float):
-    """(slaves, connections, target inputs, measured inputs, command output) of lssvm / lssvm+fb."""
-    from ..control.feedforward import FeedForwardController
+BACKENDS = ("fmu", "slave")
 
-    ff = FeedForwardController(load_feedforward(model), "ff")
+
+def controller_components(model: Any, dt: float, feedback: bool, kp: float, ki: float, backend: str = "fmu"):
+    """(slaves, connections, target inputs, measured inputs, command output) of lssvm / lssvm+fb."""
+    if backend == "fmu":
+        from ..control.fmu_native import build_feedforward_native_fmu
+        from ..cosim.fmu_slave import FMUSlave
+
+        ff = FMUSlave(build_feedforward_native_fmu(load_feedforward(model)), "ff")
+    elif backend == "slave":
+        from ..control.feedforward import FeedForwardController
+
+        ff = FeedForwardController(load_feedforward(model), "ff")
+    else:
+        raise InputError(f"feed-forward backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if not feedback:
         return {"ff": ff}, [], ["ff.x_des"], [], "ff.u"
     fb = FeedbackCorrection("fb", parameters={"kp": kp, "ki": ki, "dt": dt})

@@ -51,6 +51,7 @@ class HybridSetup:
     poly_order: int = 3
     poly_tau: float = 0.024
     feedforward: Any = None             # fitted InverseHysteresisModel or a model file, for lssvm*
+    feedforward_backend: str = "fmu"    # "fmu": native C FMU generated from the model; "slave": Python slave
     fb_kp: float = 0.2                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
     fb_ki: float = 10.0
     divergence_factor: float = 20.0     # |x_t| beyond this many reference peaks: unstable
@@ -95,7 +96,8 @@ def _controller(setup: HybridSetup):
         from .feedforward import controller_components
         if setup.feedforward is None:
             raise InputError(f"controller {c!r} needs a trained feed-forward model (setup.feedforward)")
-        return controller_components(setup.feedforward, dt, c == "lssvm+fb", setup.fb_kp, setup.fb_ki)
+        return controller_components(setup.feedforward, dt, c == "lssvm+fb", setup.fb_kp, setup.fb_ki,
+                                     setup.feedforward_backend)
     if isinstance(c, (str, Path)) and str(c).lower().endswith(".fmu"):
         from ..cosim.fmu_slave import FMUSlave
         s = FMUSlave(c, "ctrl")
