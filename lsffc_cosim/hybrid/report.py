@@ -71,8 +71,10 @@ def write_plots(run, out: Path) -> list[str]:
     files.append("floors.png")
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
-    ax[0].plot(t, (s["x_m"] - s["x_t"]) * mm, lw=0.6)
-    ax[0].set_ylabel("x_m - x_t (mm)")
+    ax[0].plot(t, (s["x_m"] - s["x_t"]) * mm, lw=0.6, label="measured x_m - x_t (with sensor noise)")
+    ax[0].plot(t, (s["x_act"] - s["x_t"]) * mm, lw=0.8, label="actuator - x_t (noise-free)")
+    ax[0].set_ylabel("tracking error (mm)")
+    ax[0].legend(loc="upper right")
     ax[0].set_title("tracking error")
     for i in range(n):
         ax[1].plot(t, (s["x_num"][i] - run.x_ref[i]) * mm, lw=0.6, label=f"floor {i + 1}")
