@@ -31,7 +31,7 @@ def _reduced_config():
                          "description": "linear, lags"},
     }
     return StudyConfig(protocols=protos, models=dict(TABLE2), untrained=replace(CHIRP, duration=3.0, skip_cycles=0.2),
-                       variants=variants, best_variant="linear-lags5", pidf_max_evaluations=40)
+                       variants=variants, best_variant="auto", pidf_max_evaluations=40)
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +55,10 @@ def test_files_and_schema(study):
     for r in summary["rows"]:
         for k in ("pid_max_steady_ne_pct", "lssvm_max_steady_ne_pct", "lssvm_paper_max_steady_ne_pct"):
             assert isinstance(r[k], float) and math.isfinite(r[k]) and r[k] > 0, (k, r)
-        assert r["lssvm_max_steady_ne_pct"] == r["lssvm_linear-lags5_max_steady_ne_pct"]
+        assert r["lssvm_max_steady_ne_pct"] == r[f"lssvm_{summary['best_variant']}_max_steady_ne_pct"]
         assert r["lssvm_paper_max_steady_ne_pct"] != r["lssvm_max_steady_ne_pct"]
+    crit = summary["best_variant_selection"]["criterion_v2"]
+    assert summary["best_variant"] == min(crit, key=crit.get) and set(crit) == {"paper", "linear-lags5"}
     assert summary["rows"][0]["paper_lssvm_max_steady_ne_pct"] == 0.51
     assert set(summary["means"]) == {"1", "2", "3"}
     m2 = [r["pid_max_steady_ne_pct"] for r in summary["rows"] if r["model"] == 2]
@@ -69,7 +71,7 @@ def test_files_and_schema(study):
     assert float(rows[3]["lssvm_max_steady_ne_pct"]) == summary["rows"][3]["lssvm_max_steady_ne_pct"]
     assert rows[-1]["test"] == "mean"
     with np.load(out / "timeseries.npz", allow_pickle=False) as ts:
-        t, x_ref, x_ff = ts["data12_t"], ts["data12_x_ref"], ts["model3_linear-lags5_data12_x_ff"]
+        t, x_ref, x_ff = ts["data12_t"], ts["data12_x_ref"], ts[f"model3_{summary['best_variant']}_data12_x_ff"]
         p = cfg.protocols[12]
         assert max_steady_ne_pct(t, x_ref, x_ff, p.period, p.skip_cycles) == summary["rows"][5]["lssvm_max_steady_ne_pct"]
     md = (out / "table3.md").read_text()

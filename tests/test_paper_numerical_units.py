@@ -76,3 +76,17 @@ def test_cli_surface(tmp_path, capsys):
     f.write_text("x")
     assert main(["paper", "numerical", "--out", str(f), "--quiet"]) == 2
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_best_variant_is_chosen_on_training_costs_only():
+    from lsffc_cosim.paper.numerical import select_best_variant
+
+    info = {
+        "a": {"models": {"1": {"tuning": {"best_cost": 1e-2}}, "2": {"tuning": {"best_cost": 1e-6}}}},  # gm 1e-4
+        "b": {"models": {"1": {"tuning": {"best_cost": 1e-3}}, "2": {"tuning": {"best_cost": 1e-4}}}},  # gm 3e-4
+        "untuned": {"models": {"1": {"tuning": None}, "2": {"tuning": None}}},
+    }
+    best, crit = select_best_variant(info)
+    assert best == "a" and set(crit) == {"a", "b"}
+    assert crit["a"] == pytest.approx(1e-4)
+    assert select_best_variant({"u": info["untuned"]}) == ("u", {})

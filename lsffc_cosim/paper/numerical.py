@@ -9,12 +9,14 @@ Data path (every arrow goes through the co-simulation master and the plant FMU, 
    x_ref -> feed-forward controller (model) -> plant FMU                        -> applied displacement x_ff
 4. normalized error (Eq. 7) of x_pid and x_ff against x_ref, maximum over the steady state, means per model.
 
-LS-SVM variants (each model is fitted once per variant; ``best`` picks which one fills the main column):
+LS-SVM variants (each model is fitted once per variant; the best one fills the main column, chosen on training
+data only: the lowest out-of-sample voltage error estimated by each variant's own hyper-parameter search,
+`select_best_variant`):
 
 * ``paper``:  RBF kernel, 100 stop operators of x, features [x, xdot, stops], hyper-parameters by CSA +
   Nelder-Mead (the paper's configuration).
 * ``linear``: the same features with the linear kernel.
-* ``linear-lags5`` (best): linear kernel on [x, xdot, x(k-1)..x(k-5)], no stop operators.
+* ``linear-lags5``: linear kernel on [x, xdot, x(k-1)..x(k-5)], no stop operators.
 Details and tuning budgets in `VARIANTS`.
 
 Training samples: every model trains on both of its training records (2 x 16-20k samples at 1 kHz); the feature
@@ -28,7 +30,9 @@ Summary schema (``summary.json``)::
                "lssvm_<variant>_max_steady_ne_pct": .., "paper_lssvm_max_steady_ne_pct": ..}, ...],
      "means": {"1": {same keys, mean over the model's tests}, ...},
      "untrained": [{"model": .., "excitation": .., same keys}, ...],
-     "variants": {name: {"description": .., "kwargs": .., "fit_s": ..}}, "best_variant": name,
+     "variants": {name: {"description": .., "kwargs": .., "fit_s": .., "models": {m: {"tuning": ..}}}},
+     "best_variant": name, "best_variant_selection": {"rule": .., "criterion_v2": {variant: ..}},
+     "out_of_training_range": [...], "timings": {...},
      "pidf": {"parameters": .., "cost": .., "method": ..},
      "config": {...}, "targets": {...}, "elapsed_s": ..}
 """
@@ -66,7 +70,8 @@ VARIANTS: dict[str, dict] = {
                                     "CSA + Nelder-Mead on the exact leave-one-out error: the lags let the model form "
                                     "the higher derivatives of the (linear) plant's inverse"},
 }
-BEST_VARIANT = "linear-lags5"
+#: "auto": the variant with the lowest training-data criterion (see `select_best_variant`); or a variant name
+BEST_VARIANT = "auto"
 
 
 @dataclass
@@ -186,6 +191,23 @@ def _fit_model(kwargs: dict, segments, dt: float, seed: int):
     return model
 
 
+SELECTION_RULE = ("lowest geometric mean over the models of the hyper-parameter search's out-of-sample voltage "
+                  "MSE (V^2; the variant's own CV or leave-one-out cost), i.e. training data only, never a test set")
+
+
+def select_best_variant(variant_info: dict) -> tuple[str, dict]:
+    """The variant to report as best, chosen on training data only (`SELECTION_RULE`); variants fitted without
+    tuning have no out-of-sample estimate and are not eligible (the first variant is taken if none is)."""
+    crit = {}
+    for name, info in variant_info.items():
+        costs = [(d.get("tuning") or {}).get("best_cost") for d in info.get("models", {}).values()]
+        if costs and all(c is not None and c > 0 and math.isfinite(c) for c in costs):
+            crit[name] = float(math.exp(np.mean(np.log(costs))))
+    if not crit:
+        return next(iter(variant_info)), {}
+    return min(crit, key=crit.get), crit
+
+
 def _ne_metrics(protocol: Protocol, t, x_ref, x):
     return max_steady_ne_pct(t, x_ref, x, protocol.period, protocol.skip_cycles)
 
@@ -202,8 +224,9 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    if cfg.best_variant not in cfg.variants:
-        raise InputError(f"best_variant {cfg.best_variant!r} is not one of the variants {sorted(cfg.variants)}")
+    if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
+        raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
+                         f"{sorted(cfg.variants)}")
     say = (lambda m: log(f"[paper numerical {time.perf_counter() - t_start:6.1f} s] {m}", progress))
     timings: dict[str, float] = {}
 
@@ -289,7 +312,9 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
                                "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
 
     # 4. metrics and report
-    say("step 4/4 metrics, Table 3, figures, summary")
+    best, selection = select_best_variant(variant_info) if cfg.best_variant == "auto" else (cfg.best_variant, {})
+    cfg = replace(cfg, best_variant=best)
+    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {best})")
     rows = []
     for m, spec in cfg.models.items():
         for n in spec.test:
@@ -329,6 +354,8 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
         "rows": rows, "means": means, "untrained": untrained,
         "variants": variant_info, "best_variant": cfg.best_variant,
+        "best_variant_selection": {"rule": SELECTION_RULE if selection else "fixed by the configuration",
+                                   "criterion_v2": selection},
         "out_of_training_range": extrapolated,
         "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
         "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick)},

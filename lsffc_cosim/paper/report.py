@@ -66,6 +66,11 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     lines.append(f"Plant: `{cfg.get('plant', '?')}`, {cfg.get('sample_rate_hz', '?')} Hz, steady state = after "
                  f"{cfg.get('skip_cycles', '?')} periods of the protocol. LS-SVM best = `{best}`. "
                  "Paper column: Sharghi et al. 2020, Table 3 (LS-SVM).")
+    sel = summary.get("best_variant_selection", {})
+    if sel.get("criterion_v2"):
+        lines.append("")
+        lines.append(f"Best variant chosen by the {sel['rule']}: " +
+                     ", ".join(f"`{k}` {v:.3g}" for k, v in sel["criterion_v2"].items()) + ".")
     lines.append("")
     lines.append("| " + " | ".join(h for _, h in cols) + " |")
     lines.append("|" + "---|" * len(cols))
