@@ -95,7 +95,15 @@ def solver_tables(sizes, dense_max):
 
 
 def targets(quick):
-    rows = []
+    print("### Targets\n")
+    print("| target | goal | measured |\n|---|---|---|")
+
+    class Rows(list):            # rows are printed as they are measured (the tuning row takes minutes)
+        def append(self, r):
+            print("| " + " | ".join(str(c) for c in r) + " |")
+            sys.stdout.flush()
+
+    rows = Rows()
     X, y = make_data(40000, 100, 0, "linear")
     ts = []
     for _ in range(3):
@@ -115,12 +123,11 @@ def targets(quick):
     n_tune = 1000 if quick else 5000
     X, y = make_data(n_tune, 5, 0, "rbf")
     t0 = time.perf_counter()
-    _, hist = tune(LSSVR(solver="dual"), X, y, cost="loo", random_state=0)
+    _, hist = tune(LSSVR(solver="dual"), X, y, cost="loo", random_state=0, verbose=True)
     t = time.perf_counter() - t0
     rows.append([f"CSA + Nelder-Mead, closed-form LOO, dual RBF, N={n_tune}, {len(hist['history'])} evaluations",
-                 "<= 20 s (N=5k)", f"{t:.1f} s"])
-    print("### Targets\n")
-    table(rows, ["target", "goal", "measured"])
+                 "<= 20 s (N=5k)", f"{t:.1f} s ({t / len(hist['history']):.2f} s per evaluation)"])
+    print()
 
 
 def main():
