@@ -232,11 +232,13 @@ def test_max_train_samples_subsamples_rows_after_features():
     m = InverseHysteresisModel(n_operators=6, kernel="rbf", solver="dual", tune=False, gamma=30.0,
                                max_train_samples=250).fit(x, v, DT)
     assert m.n_train_rows_ == 1000 and m.support_vectors_.shape[0] == 250
+    assert m.v_range_ == (v.min(), v.max()) and m.x_range_ == (x.min(), x.max())   # ranges of all rows
     F = m.transform_features(x, DT)
     Z = (F[::4] - m.x_mean_) / m.x_scale_        # every 4th row of the full-record features
     np.testing.assert_allclose(m.support_vectors_, Z, rtol=0, atol=1e-12)
     p = m.predict(x, DT)
     m.reset()
     assert np.array_equal(p, [m.step(a) for a in x])
-    with pytest.raises(ValueError, match="max_train_samples"):
-        InverseHysteresisModel(n_operators=3, kernel="linear", tune=False, max_train_samples=1).fit(x, v, DT)
+    for bad in (dict(max_train_samples=1), dict(tune_max_samples=0.5), dict(clip_margin=-1.0)):
+        with pytest.raises(ValueError, match=list(bad)[0]):
+            InverseHysteresisModel(n_operators=3, kernel="linear", **bad).fit(x, v, DT)

@@ -146,6 +146,15 @@ class InverseHysteresisModel:
     # ------------------------------------------------------------------ fit
     def fit(self, x, v, dt, extra=None):
         """Fit on one record (arrays) or several (lists of arrays); ``dt`` is the sample time or a time vector."""
+        if v is None:
+            raise ValueError("v (the command time series) is required")
+        for name in ("tune_max_samples", "max_train_samples"):
+            cap = getattr(self, name)
+            if cap is not None and (isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2):
+                raise ValueError(f"{name} must be an integer >= 2 or None, got {cap!r}")
+        if not (isinstance(self.clip_margin, (int, float)) and math.isfinite(self.clip_margin)
+                and self.clip_margin >= 0):
+            raise ValueError(f"clip_margin must be a finite number >= 0, got {self.clip_margin!r}")
         xs, vs, es, h = self._prepare(x, v, dt, extra, fitting=True)
         if sum(s.shape[0] for s in xs) < 2:
             raise ValueError("x has only 1 sample; need at least 2 (n_samples = 1)")
@@ -161,13 +170,12 @@ class InverseHysteresisModel:
                              f"(check x/extra, or reduce lags/n_operators)")
         self.features_ = fb
         self.n_train_rows_ = F.shape[0]
-        if self.max_train_samples is not None:
-            cap = self.max_train_samples
-            if isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2:
-                raise ValueError(f"max_train_samples must be an integer >= 2 or None, got {cap!r}")
-            if F.shape[0] > cap:
-                keep = np.arange(0, F.shape[0], math.ceil(F.shape[0] / cap))
-                F, V = F[keep], V[keep]
+        self.x_range_ = (float(min(a.min() for a in xs)), float(max(a.max() for a in xs)))
+        self.v_range_ = (float(V.min()), float(V.max()))
+        cap = self.max_train_samples
+        if cap is not None and F.shape[0] > cap:
+            keep = np.arange(0, F.shape[0], math.ceil(F.shape[0] / cap))
+            F, V = F[keep], V[keep]
         N, d = F.shape
         sigma2 = float(d) if self.sigma2 is None else self.sigma2
         est = LSSVR(kernel=self.kernel, gamma=self.gamma, sigma2=sigma2, degree=self.degree, coef0=self.coef0,
@@ -182,10 +190,9 @@ class InverseHysteresisModel:
             if solver == "primal":
                 rows = np.arange(N)
             else:
-                step = max(1, math.ceil(N / self.tune_max_samples))
-                rows = np.arange(0, N, step)
+                rows = np.arange(0, N, max(1, math.ceil(N / (self.tune_max_samples or N))))
             probe = est.__class__(**{**est.get_params(), "solver": "primal" if solver == "primal" else "dual"})
-            tuned, hist = tune_fn(probe, F[rows], V[rows], cost=self.cost, folds=self.folds,
+            _, hist = tune_fn(probe, F[rows], V[rows], cost=self.cost, folds=self.folds,
                                   blocked=self.blocked, method=self.tune_method, random_state=self.random_state,
                                   refit=False, verbose=self.verbose)
             est.set_params(**hist["best_params"])
@@ -195,8 +202,6 @@ class InverseHysteresisModel:
             self.tuning_history_ = hist
         est.fit(F, V)
         self.regressor_ = est
-        self.x_range_ = (float(min(a.min() for a in xs)), float(max(a.max() for a in xs)))
-        self.v_range_ = (float(V.min()), float(V.max()))
         if fb.n_extra_:
             E = np.vstack(es)
             self.extra_range_ = np.column_stack([E.min(axis=0), E.max(axis=0)])
