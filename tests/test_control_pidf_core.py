@@ -157,6 +157,7 @@ def test_unstable_gain_is_rejected():
     assert loop.simulate({"kp": 1e7, "tf": 0.01}, np.ones(100)) is None
 
 
+@pytest.mark.filterwarnings("ignore::scipy.signal.BadCoefficients")
 def test_max_sensitivity_matches_scipy_frequency_response():
     h = 1e-3
     A, B, C, D = _plant()
