@@ -59,7 +59,7 @@ from .protocols import CHIRP, DT, PAPER_TABLE3, PAPER_TABLE3_MEAN, TABLE1, TABLE
 VARIANTS: dict[str, dict] = {
     "paper": {"kwargs": {"n_operators": 100, "kernel": "rbf", "tune": True, "cost": "cv", "folds": 10,
                          "tune_max_samples": 500, "max_train_samples": 3000},
-              "description": "the paper's configuration: RBF kernel, 100 stop operators, features [x, xdot, stops], "
+              "description": "the paper's configuration: RBF kernel, 100 stop operators of x, features [x, xdot, stops], "
                              "gamma and sigma2 by CSA + Nelder-Mead on 10-fold blocked CV (every k-th row, 500 "
                              "rows), final exact dual fit on every k-th row (3000 rows)"},
     "linear": {"kwargs": {"n_operators": 100, "kernel": "linear", "tune": True, "cost": "loo"},

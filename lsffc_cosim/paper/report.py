@@ -66,6 +66,16 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     lines.append(f"Plant: `{cfg.get('plant', '?')}`, {cfg.get('sample_rate_hz', '?')} Hz, steady state = after "
                  f"{cfg.get('skip_cycles', '?')} periods of the protocol. LS-SVM best = `{best}`. "
                  "Paper column: Sharghi et al. 2020, Table 3 (LS-SVM).")
+    protos = cfg.get("protocols", {})
+    if protos:
+        by_dur: dict = {}
+        for n, pr in protos.items():
+            by_dur.setdefault((pr["duration_s"], pr["steady_start_s"]), []).append(f"#{n}")
+        lines.append("")
+        lines.append("Records (open-loop protocol -> actuator FMU, every run through the co-simulation master): " +
+                     "; ".join(f"Data {', '.join(ns)}: {d:g} s, steady from {ss:.2f} s" for (d, ss), ns in by_dur.items())
+                     + (f"; {cfg['untrained']['excitation']}: {cfg['untrained']['duration_s']:g} s, steady from "
+                        f"{cfg['untrained']['steady_start_s']:.2f} s" if cfg.get("untrained") else "") + ".")
     sel = summary.get("best_variant_selection", {})
     if sel.get("criterion_v2"):
         lines.append("")
