@@ -1,7 +1,7 @@
 """Hybrid-simulation targets (issue 8): J1-J9 per controller / structure / record, the cross-check against the
 independent numpy loop, and the speed of a 50 s record at 4096 Hz on the Python path. Prints Markdown tables.
 
-    .venv/bin/python benchmarks/bench_hybrid_targets.py [--quick]
+    .venv/bin/python benchmarks/bench_hybrid_targets.py [--quick] [--only j|crosscheck|speed]
 
 --quick: the first 15 s of each record and fewer combinations.
 """
@@ -22,6 +22,7 @@ def fmt(v, nd=3):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=["j", "crosscheck", "speed"], default=None, help="one table only")
     args = ap.parse_args()
     dur = 15.0 if args.quick else None
     t0 = time.perf_counter()
@@ -29,6 +30,15 @@ def main():
     print(f"feed-forward model: trained/loaded in {time.perf_counter() - t0:.1f} s "
           f"(band-limited noise 0.1-20 Hz, 60 s, linear-kernel LS-SVM, gamma {model.gamma_:.3g})\n")
 
+    if args.only in (None, "j"):
+        table_j(args, dur, model)
+    if args.only in (None, "crosscheck"):
+        table_crosscheck(dur)
+    if args.only in (None, "speed"):
+        table_speed(args, model)
+
+
+def table_j(args, dur, model):
     print("## J1-J9 (nominal plant, sensor noise on; J on the measured x_m as the benchmark defines them)\n")
     print("| structure | record x 0.4 | controller | stable | J1 ms | J2 % | J3 % | J4 % | J5 % | J6 % | J7 % | J8 % "
           "| J9 % | J2 % (actuator) | J4 % (actuator) |")
@@ -45,6 +55,9 @@ def main():
             print(f"| {s} | {r} | {c} | {run.stable} | " + " | ".join(cells) + f" | {fmt(Ja.get('J2'))} | "
                   f"{fmt(Ja.get('J4'))} |", flush=True)
 
+
+
+def table_crosscheck(dur):
     print("\n## Cross-check: master scenario vs the independent numpy loop (case1, El Centro x 0.4, noise on)\n")
     print("| controller | J | scenario | numpy loop | rel. diff % |")
     print("|---|---|---|---|---|")
@@ -56,6 +69,9 @@ def main():
             rel = 100 * abs(a - b) / abs(b) if b else 0.0
             print(f"| {c} | {k} | {a:.4g} | {b:.4g} | {rel:.2f} |", flush=True)
 
+
+
+def table_speed(args, model):
     print("\n## Speed: Kobe, first 50 s at 4096 Hz (204 800 steps), Python master path\n")
     print("| controller | structure | feed-forward | wall s | us/step | x real time |")
     print("|---|---|---|---|---|---|")
