@@ -30,6 +30,8 @@ def write_atomic(path: Path, data: str | bytes) -> Path:
 def _fmt(v, digits: int = 3) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
+    if v != 0 and abs(v) < 10.0 ** -digits:  # keep two significant digits of very small errors
+        return f"{v:.2g}"
     return f"{v:.{digits}f}"
 
 
