@@ -52,8 +52,8 @@ class HybridSetup:
     poly_tau: float = 0.024
     feedforward: Any = None             # fitted InverseHysteresisModel or a model file, for lssvm*
     feedforward_backend: str = "fmu"    # "fmu": native C FMU generated from the model; "slave": Python slave
-    fb_kp: float = 0.2                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
-    fb_ki: float = 10.0
+    fb_kp: float = 0.5                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
+    fb_ki: float = 20.0
     divergence_factor: float = 20.0     # |x_t| beyond this many reference peaks: unstable
     structure_fmu: bool = False         # the numerical substructure as its CasADi-generated FMU
     partition_specimen: str = "nominal"  # "nominal": KN = K - KE(nominal k_e), as a lab that knows only the
