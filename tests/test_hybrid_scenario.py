@@ -69,6 +69,11 @@ def test_cli_writes_summary_and_report(tmp_path, capsys):
     for f in ("report.md", "tracking.png", "floors.png", "errors.png", "nominal.npz"):
         assert (out / f).is_file(), f
     assert "| J1 (ms) |" in (out / "report.md").read_text()
+    out2 = tmp_path / "h2"
+    assert main(["hybrid", "--controller", "sample", "--duration", "6.5", "--out", str(out2), "--quiet",
+                 "--structure-fmu", "--integrator", "cr"]) == 0
+    s2 = json.loads((out2 / "summary.json").read_text())
+    assert s2["J"]["J2"] == pytest.approx(s["J"]["J2"], rel=0.05)
     with np.load(out / "nominal.npz", allow_pickle=False) as z:
         assert z["x_m"].shape == z["time"].shape
 

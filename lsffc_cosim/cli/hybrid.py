@@ -35,6 +35,8 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=float, default=None, help="simulate only the first S seconds of the record")
     p.add_argument("--integrator", default="exact", choices=["exact", "newmark", "cr", "alpha-os"],
                    help="numerical-substructure integrator (default exact: ZOH state space)")
+    p.add_argument("--structure-fmu", action="store_true",
+                   help="run the numerical substructure as its CasADi-generated FMU instead of the native slave")
     p.add_argument("--training", default="bln", choices=["bln", "chirp"],
                    help="excitation the LS-SVM feed-forward is trained on (rig response, open loop): band-limited "
                         "noise or a chirp, 0.1-20 Hz, 60 s (default bln); never the test record")
@@ -59,7 +61,7 @@ def _run(args) -> int:
                    trials=args.trials, seed=args.seed, scheduler=args.scheduler, out_dir=args.out,
                    progress=not args.quiet, duration=args.duration, integrator=args.integrator,
                    noise=not args.no_noise, workers=args.workers, partition_specimen=args.partition,
-                   training=args.training)
+                   training=args.training, structure_fmu=args.structure_fmu)
     J = s["J"]
     if J:
         print("J: " + ", ".join(f"{k}={v:.3g}" for k, v in J.items()) + "  (J1 ms, J2-J9 %)")
