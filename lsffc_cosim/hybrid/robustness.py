@@ -78,6 +78,11 @@ def run_trials(setup, trials: int, seed: int = 0, scheduler: str | None = None, 
             client = Client(scheduler, timeout=connect_timeout)
         except (OSError, TimeoutError) as exc:
             raise InputError(f"cannot connect to the Dask scheduler {scheduler!r}: {exc}") from None
+        if isinstance(setup.feedforward, (str, os.PathLike)):
+            # workers need not share this machine's files: ship the fitted model itself (FMUs build there)
+            from .feedforward import load_feedforward
+            model = load_feedforward(setup.feedforward)
+            jobs = [(i, replace(s, feedforward=model)) for i, s in jobs]
         try:
             futures = [client.submit(run_trial, i, s, pure=False) for i, s in jobs]
             for fut in as_completed(futures):
