@@ -42,16 +42,26 @@ def structure_spec(structure="case1", specimen: Specimen | None = Specimen(), in
     out = ca.Function("out", [s, u, p], [ca.vertcat(x[part.dof], x)])
     states = [Var(f"x{i + 1}_state", 0.0, "m", f"floor {i + 1} displacement", nominal=1e-3) for i in range(n)]
     states += [Var(f"v{i + 1}_state", 0.0, "m/s", f"floor {i + 1} velocity", nominal=1e-2) for i in range(n)]
+    inputs, outputs, params = _interface(n)
+    return ModelSpec(name=_base_name(part), states=states, inputs=inputs, outputs=outputs, parameters=params, output=out,
+                     ode=ode, exact_zoh=True, default_experiment=(0.0, 10.0, 1.0 / 4096),
+                     description=f"Numerical substructure of {part.full.name!r} ({n} DOF), specimen at DOF "
+                                 f"{part.dof + 1}; CS: exact zero-order-hold map.")
+
+
+def _interface(n: int):
+    """Inputs, outputs and parameters shared by every structure FMU."""
+    from ..fmi.spec import Var
+
     inputs = [Var("ag", 0.0, "m/s2", "ground acceleration"),
               Var("f_e", 0.0, "N", "force measured on the physical specimen")]
     outputs = [Var("x_t", 0.0, "m", "target displacement at the specimen DOF")]
     outputs += [Var(f"x{i + 1}", 0.0, "m", f"floor {i + 1} displacement") for i in range(n)]
-    params = [Var("scale", 1.0, "1", "ground-motion scale factor")]
-    name = f"structure_{part.full.name}" if part.full.name.isidentifier() else "structure"
-    return ModelSpec(name=name, states=states, inputs=inputs, outputs=outputs, parameters=params, output=out,
-                     ode=ode, exact_zoh=True, default_experiment=(0.0, 10.0, 1.0 / 4096),
-                     description=f"Numerical substructure of {part.full.name!r} ({n} DOF), specimen at DOF "
-                                 f"{part.dof + 1}; CS: exact zero-order-hold map.")
+    return inputs, outputs, [Var("scale", 1.0, "1", "ground-motion scale factor")]
+
+
+def _base_name(part: Partition) -> str:
+    return f"structure_{part.full.name}" if part.full.name.isidentifier() else "structure"
 
 
 def _discrete_spec(part: Partition, integ):
@@ -66,13 +76,8 @@ def _discrete_spec(part: Partition, integ):
     blocks = ["x", "v", "a", "f_prev"][: ns // n]
     states = [Var(f"{b}{i + 1}_state", 0.0, None, f"{integ.name} state {b}, DOF {i + 1}") for b in blocks
               for i in range(n)]
-    inputs = [Var("ag", 0.0, "m/s2", "ground acceleration"),
-              Var("f_e", 0.0, "N", "force measured on the physical specimen")]
-    outputs = [Var("x_t", 0.0, "m", "target displacement at the specimen DOF")]
-    outputs += [Var(f"x{i + 1}", 0.0, "m", f"floor {i + 1} displacement") for i in range(n)]
-    params = [Var("scale", 1.0, "1", "ground-motion scale factor")]
-    base = f"structure_{part.full.name}" if part.full.name.isidentifier() else "structure"
-    return ModelSpec(name=f"{base}_{integ.name.replace('-', '')}", states=states, inputs=inputs, outputs=outputs,
+    inputs, outputs, params = _interface(n)
+    return ModelSpec(name=f"{_base_name(part)}_{integ.name.replace('-', '')}", states=states, inputs=inputs, outputs=outputs,
                      parameters=params, output=out, update=update, model_exchange=False,
                      default_experiment=(0.0, 10.0, 1.0 / 4096),
                      description=f"Numerical substructure of {part.full.name!r} ({n} DOF), specimen at DOF "
