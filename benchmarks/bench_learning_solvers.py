@@ -4,6 +4,7 @@ it), plus the issue's targets. Prints Markdown tables.
 
     .venv/bin/python benchmarks/bench_learning_solvers.py            # full run (several minutes)
     .venv/bin/python benchmarks/bench_learning_solvers.py --quick    # N up to 10k, tuning at N = 1k
+    .venv/bin/python benchmarks/bench_learning_solvers.py --targets-only
 
 Memory is the tracemalloc peak of the fit (numpy buffers are traced; BLAS work space is not).
 Hyperparameter mapping: KernelRidge alpha = 1/gamma, its RBF gamma = 1/(2 sigma2); lssvr C = gamma, same RBF
@@ -133,9 +134,11 @@ def targets(quick):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N up to 10k, tuning at N=1k")
+    ap.add_argument("--targets-only", action="store_true", help="only the table of the issue's targets")
     a = ap.parse_args()
     sizes = [1000, 10000] if a.quick else [1000, 10000, 40000, 100000]
-    solver_tables(sizes, dense_max=10000)
+    if not a.targets_only:
+        solver_tables(sizes, dense_max=10000)
     targets(a.quick)
 
 
