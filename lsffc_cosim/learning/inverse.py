@@ -8,6 +8,7 @@ CasADi, without reading this code):
 
    * stop operators: thresholds ``thresholds_`` (= ``features_.banks_["x"].thresholds_``, r_i = i/(n+1) max|x|);
      play state p (initially 0), per sample p <- min(max(p, x_k - r), x_k + r), s = min(max(x_k - p, -r), r);
+     with ``stop_inputs`` containing "xdot", a second bank acts on xdot (thresholds from max|xdot|);
    * ``derivative_``: "backward": d_k = (x_k - x_{k-1})/dt (x_{-1} = x_0); "filtered": y_k = a y_{k-1} +
      (1-a) d_k with a = ``filter_pole_`` = exp(-2 pi f_c dt), y_{-1} = 0; "none"; ``dt_`` is the sample time;
    * ``lags_`` past samples of x (initially x_0); extra channels as given (``extra_names_``).
@@ -25,8 +26,11 @@ outside them warns once per model (`OutOfRangeWarning`).
 Fast path and hyperparameters (``solver="auto"``): linear kernel -> primal O(N d^2) solve and tuning on all rows;
 RBF/poly with N <= ``max_dual_samples`` -> exact dual; larger N -> Nystrom with ``n_components`` (default
 min(N, 1000)) prototypes. With ``tune=True``, kernel models are tuned (`tuning.tune`, exact dual with the
-closed-form cost) on every k-th training row, k = ceil(N / ``tune_max_samples``), then refitted on all rows with
-the chosen solver; the choice is in ``solver_`` and ``tuning_``.
+closed-form cost) on every k-th training row, k = ceil(N / ``tune_max_samples``) (default 1000 rows), then
+refitted on all rows with the chosen solver; the choice is in ``solver_`` and ``tuning_``. Linear models are
+tuned on all rows (primal costs are O(N d) per evaluation). Default cost: 10-fold CV with contiguous time blocks
+(``cost="cv"``, ``folds=10``, ``blocked=True``): LS-SVMlab's random folds would put neighbouring, nearly equal
+samples of a 1 kHz record on both sides of a fold and reward overfitting.
 
 ``max_train_samples`` (default None: all rows) caps the rows the final fit uses: features are computed on the
 full records (so the hysteresis memory is exact), then every k-th row is kept, k = ceil(N / max_train_samples).
