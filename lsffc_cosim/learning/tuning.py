@@ -54,16 +54,26 @@ def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> l
 
 
 # ------------------------------------------------------------------------------------------- dual costs
-def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None) -> float:
-    """MSE cost (mean over samples and outputs) of the dual LS-SVM with Gram K and targets Y (N, m)."""
+def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None, overwrite=False) -> float:
+    """MSE cost (mean over samples and outputs) of the dual LS-SVM with Gram K and targets Y (N, m).
+
+    ``overwrite=True`` factorises K in place (no N^2 copy) and raises LinAlgError when K + I/gamma is not
+    numerically positive definite (the caller rebuilds K and retries without overwrite, which falls back to
+    a pseudo-inverse like LS-SVMlab).
+    """
     N = K.shape[0]
-    H = K.copy()
-    H[np.diag_indices_from(H)] += 1.0 / gamma
-    try:
-        L = sla.cholesky(H, lower=True, check_finite=False)
-        Linv = sla.lapack.dtrtri(L, lower=1)[0]          # H^-1 = Linv' Linv
-        Hinv_cols = None
-    except np.linalg.LinAlgError:
+    H = K if overwrite else K.copy()
+    H.flat[::N + 1] += 1.0 / gamma
+    # H is symmetric and C-ordered: H.T is the F-ordered view LAPACK factorises and inverts in place
+    c, info = sla.lapack.dpotrf(H.T, lower=1, clean=1, overwrite_a=1)
+    if info == 0:
+        Linv, info = sla.lapack.dtrtri(c, lower=1, overwrite_c=1)     # H^-1 = Linv' Linv
+    Hinv_cols = None
+    if info != 0:
+        if overwrite:
+            raise np.linalg.LinAlgError("K + I/gamma is not numerically positive definite")
+        H = K.copy()
+        H.flat[::N + 1] += 1.0 / gamma
         Hinv_cols = np.linalg.pinv(H, hermitian=True)
         Linv = None
     rhs = np.column_stack([Y, np.ones(N)])
@@ -204,14 +214,18 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         # reused across evaluations: squared distances (RBF) or the linear Gram Z Z' (linear, poly)
         base = squared_distances(Z, Z) if est.kernel == "rbf" else Z @ Z.T
 
-        def raw_cost(g, p2):
+        def gram(p2):
             if est.kernel == "rbf":
-                K = kernel_from_sqdist(base, p2)
-            elif est.kernel == "poly":
-                K = (base + p2) ** kp["degree"]
-            else:
-                K = base
-            return dual_cost(K, Ys, g, cost, fold_idx)
+                return kernel_from_sqdist(base, p2)
+            return (base + p2) ** kp["degree"] if est.kernel == "poly" else base
+
+        def raw_cost(g, p2):
+            if est.kernel == "linear":
+                return dual_cost(base, Ys, g, cost, fold_idx)
+            try:                                  # a fresh Gram matrix: factorise it in place
+                return dual_cost(gram(p2), Ys, g, cost, fold_idx, overwrite=True)
+            except np.linalg.LinAlgError:
+                return dual_cost(gram(p2), Ys, g, cost, fold_idx)
     else:
         M = min(N, est.n_components if est.n_components is not None else 1000)
         C = select_prototypes(Z, M, est.prototypes, rng=np.random.default_rng(est.random_state), **kp)
