@@ -5,7 +5,9 @@ never regularised. Kernels and the RBF convention exp(-||x-z||^2 / (2 sigma2)) a
 
 Standardisation (``standardize=True``, like LS-SVMlab's 'preprocess'): inputs are z-scored with the sample std
 (ddof=1), outputs with the population std (ddof=0); gamma and sigma2 refer to the standardised problem. A
-constant input column is a ValueError (its z-score is undefined); a constant output gets scale 1.
+constant input column is a ValueError (its z-score is undefined); a constant output gets scale 1. Unlike
+LS-SVMlab, every input column is z-scored: its "categorical" rule (fewer than sqrt(N) distinct values -> left
+unscaled) would leave saturated stop-operator columns unscaled, and binary columns are not mapped to +-1.
 ``standardize=False`` solves the raw system (means 0, scales 1 are stored so one formula predicts).
 
 Solvers (``solver``):
