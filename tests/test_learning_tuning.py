@@ -182,3 +182,15 @@ def test_poly_kernel_tunes_gamma_and_coef0():
     loo = [np.array([i]) for i in range(40)]
     ref = brute_fold_mse(Z, ys, loo, kernel="poly", degree=2, solver="dual", **h["best_params"]) * y.var()
     assert abs(h["best_cost"] - ref) <= 1e-8 * ref
+
+
+def test_nystrom_costs_with_all_points_match_dual_costs():
+    X, y, _, _ = standardized(n=40, seed=12)
+    _, hn = tune(LSSVR(solver="nystrom", n_components=40, random_state=0), X, y, cost="loo", method="grid")
+    _, hd = tune(LSSVR(solver="dual"), X, y, cost="loo", method="grid")
+    assert hn["solver"] == "nystrom"
+    both = [(a["cost"], b["cost"]) for a, b in zip(hn["history"], hd["history"])
+            if a["sigma2"] >= 0.5 and a["gamma"] <= 1e3]        # well-conditioned part of the grid
+    assert len(both) > 10
+    for a, b in both:
+        assert abs(a - b) <= 1e-5 * b
