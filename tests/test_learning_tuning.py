@@ -193,4 +193,4 @@ def test_nystrom_costs_with_all_points_match_dual_costs():
             if a["sigma2"] >= 0.5 and a["gamma"] <= 1e3]        # well-conditioned part of the grid
     assert len(both) > 10
     for a, b in both:
-        assert abs(a - b) <= 1e-5 * b
+        assert abs(a - b) <= 1e-7 * b

@@ -46,8 +46,13 @@ import numbers
 
 import numpy as np
 import scipy.linalg as sla
-from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.utils.validation import check_is_fitted, validate_data
+try:
+    from sklearn.base import BaseEstimator, RegressorMixin
+    from sklearn.utils.validation import check_is_fitted, validate_data
+    HAVE_SKLEARN = True
+except ImportError:     # scikit-learn is a test dependency; without it the same API comes from _sklearn_compat
+    from ._sklearn_compat import BaseEstimator, RegressorMixin, check_is_fitted, validate_data
+    HAVE_SKLEARN = False
 
 from .kernels import KERNELS, kernel_diag, kernel_matrix
 
@@ -66,8 +71,13 @@ def blas_single_thread(n: int = 0):
     if n > _SMALL:
         return contextlib.nullcontext()
     if _CONTROLLER is None:             # scanning the loaded libraries is slow: do it once per process
-        from threadpoolctl import ThreadpoolController
-        _CONTROLLER = ThreadpoolController()
+        try:
+            from threadpoolctl import ThreadpoolController
+            _CONTROLLER = ThreadpoolController()
+        except ImportError:             # no threadpoolctl (comes with scikit-learn): leave BLAS as it is
+            _CONTROLLER = False
+    if _CONTROLLER is False:
+        return contextlib.nullcontext()
     return _CONTROLLER.limit(limits=1, user_api="blas")
 
 

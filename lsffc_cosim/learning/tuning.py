@@ -33,7 +33,10 @@ import math
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize
-from sklearn.base import clone
+try:
+    from sklearn.base import clone
+except ImportError:
+    from ._sklearn_compat import clone
 
 from ..progress import Progress
 from .csa import csa
