@@ -26,10 +26,13 @@ For ``kind = "InverseHysteresisModel"``, ``model`` holds (see `inverse` for the 
   ``filter_pole``, ``lags``, ``stop_inputs``, ``n_operators``, ``n_extra``, ``extra_names``,
   ``extra_derivative``; arrays ``thresholds_<input>`` (e.g. ``thresholds_x``) hold the stop thresholds;
 * ``lssvr``: ``kernel``, ``gamma``, ``sigma2``, ``degree``, ``coef0``, ``solver`` (used), ``standardize``,
-  ``n_features``, ``n_support``; arrays ``x_mean``, ``x_scale``, ``y_mean``, ``y_scale``, ``b`` and either
-  ``coef`` (primal: f(z) = z @ coef + b) or ``support_vectors`` + ``alpha`` (f(z) = K(z, SV) @ alpha + b), plus
-  ``projection`` and ``coef`` for Nystrom;
-* ``ranges``: ``x`` [lo, hi], ``v`` [lo, hi], ``extra`` [[lo, hi], ...], ``output_clip`` [lo, hi] or null;
+  ``n_features``, ``n_support``; arrays ``x_mean``, ``x_scale``, ``y_mean``, ``y_scale``, ``b`` (shape (1,)) and
+  ``coef`` (solver "primal": f(z) = z @ coef + b) or ``support_vectors`` + ``alpha`` (f(z) = K(z, SV) @ alpha
+  + b; a linear-kernel dual model also stores the equivalent ``coef``), plus ``projection`` and ``coef`` (weights
+  of the Nystrom features) for Nystrom. All LS-SVM arrays live in the standardised space:
+  z = (F - x_mean) / x_scale, v = y_mean + y_scale * f(z);
+* ``ranges``: ``x`` [lo, hi], ``v`` [lo, hi], ``extra`` [[lo, hi], ...] (also as the array ``extra_range``
+  (m, 2) when there are extra channels), ``output_clip`` [lo, hi] or null;
 * ``tuning``: null or ``{"cost", "best_cost", "n_evaluations", "gamma", "sigma2", "coef0", "n_rows"}``.
 
 Errors: a missing file raises FileNotFoundError; a truncated/corrupt archive, a wrong ``format``, a newer
