@@ -4,7 +4,7 @@ it), plus the issue's targets. Prints Markdown tables.
 
     .venv/bin/python benchmarks/bench_learning_solvers.py            # full run (several minutes)
     .venv/bin/python benchmarks/bench_learning_solvers.py --quick    # N up to 10k, tuning at N = 1k
-    .venv/bin/python benchmarks/bench_learning_solvers.py --targets-only
+    .venv/bin/python benchmarks/bench_learning_solvers.py --targets-only [--json results.json]
 
 Memory is the tracemalloc peak of the fit (numpy buffers are traced; BLAS work space is not).
 Hyperparameter mapping: KernelRidge alpha = 1/gamma, its RBF gamma = 1/(2 sigma2); lssvr C = gamma, same RBF
@@ -13,6 +13,7 @@ gamma. KernelRidge has no bias term, lssvr solves the bordered system iterativel
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 import tracemalloc
@@ -23,6 +24,7 @@ import numpy as np
 from lsffc_cosim import LSSVR, tune
 
 GAMMA, SIGMA2 = 10.0, 5.0
+RESULTS: dict[str, list] = {}     # every printed table, for --json
 
 
 def make_data(n, d, seed, kind):
@@ -59,7 +61,9 @@ def peers(kernel):
     return out
 
 
-def table(rows, header):
+def table(rows, header, key=None):
+    if key:
+        RESULTS[key] = [dict(zip(header, r)) for r in rows]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
     for r in rows:
@@ -92,7 +96,7 @@ def solver_tables(sizes, dense_max):
                     t, peak, rmse = measure(make, X, y, Xt, yt)
                 rows.append([N, d, name, f"{t:.3f}", f"{peak:.0f}", f"{rmse:.4f}"])
         print(f"### {kernel} kernel (gamma={GAMMA}, sigma2={SIGMA2}), fit time and peak memory\n")
-        table(rows, ["N", "d", "solver", "fit time [s]", "peak traced memory [MiB]", "test RMSE"])
+        table(rows, ["N", "d", "solver", "fit time [s]", "peak traced memory [MiB]", "test RMSE"], key=kernel)
 
 
 def targets(quick):
@@ -101,6 +105,7 @@ def targets(quick):
 
     class Rows(list):            # rows are printed as they are measured (the tuning row takes minutes)
         def append(self, r):
+            RESULTS.setdefault("targets", []).append(dict(zip(["target", "goal", "measured"], r)))
             print("| " + " | ".join(str(c) for c in r) + " |")
             sys.stdout.flush()
 
@@ -135,11 +140,15 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N up to 10k, tuning at N=1k")
     ap.add_argument("--targets-only", action="store_true", help="only the table of the issue's targets")
+    ap.add_argument("--json", metavar="PATH", help="also write the tables as JSON")
     a = ap.parse_args()
     sizes = [1000, 10000] if a.quick else [1000, 10000, 40000, 100000]
     if not a.targets_only:
         solver_tables(sizes, dense_max=10000)
     targets(a.quick)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(RESULTS, fh, indent=1)
 
 
 if __name__ == "__main__":
