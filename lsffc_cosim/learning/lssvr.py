@@ -59,6 +59,7 @@ from .kernels import KERNELS, kernel_diag, kernel_matrix
 SOLVERS = ("auto", "dual", "primal", "nystrom")
 PROTOTYPES = ("renyi", "kmeans", "random")
 _CHUNK = 4096  # rows per kernel block in Nystrom fitting and in prediction
+_NYS_CUT = 1e-12  # relative eigenvalue cut-off of K(C, C) for the Nystrom features
 _SMALL = 2048  # below this size BLAS threads cost more than they give (and stall badly on a loaded machine)
 
 
@@ -341,7 +342,7 @@ class LSSVR(RegressorMixin, BaseEstimator):
         Kmm = kernel_matrix(C, C, **kp)
         with blas_single_thread(M):      # threaded eigh of ~1000^2 stalls 8x on a busy 2-core machine
             lam, U = np.linalg.eigh(Kmm)
-        keep = lam > 1e-12 * max(lam.max(), 1e-300)
+        keep = lam > _NYS_CUT * max(lam.max(), 1e-300)
         P = U[:, keep] / np.sqrt(lam[keep])
         # moments of the features F = K_NC P accumulated as P'(K'K)P: one symmetric rank-k update per chunk
         # instead of forming F (saves the N M^2 product with P)

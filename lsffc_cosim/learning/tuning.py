@@ -41,7 +41,7 @@ except ImportError:
 from ..progress import Progress
 from .csa import csa
 from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
-from .lssvr import LSSVR, blas_single_thread, select_prototypes
+from .lssvr import _NYS_CUT, LSSVR, blas_single_thread, select_prototypes
 
 COSTS = ("loo", "cv", "gcv")
 METHODS = ("csa+simplex", "grid")
@@ -236,7 +236,7 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         def raw_cost(g, p2):
             kk = {**kp, second: p2} if second else kp
             lam, U = np.linalg.eigh(kernel_matrix(C, C, **kk))
-            keep = lam > 1e-12 * max(lam.max(), 1e-300)
+            keep = lam > _NYS_CUT * max(lam.max(), 1e-300)
             Phi = kernel_matrix(Z, C, **kk) @ (U[:, keep] / np.sqrt(lam[keep]))
             return PrimalCost(Phi, Ys, cost, fold_idx)(g)
 
