@@ -104,7 +104,8 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
                      "the same runs (the plant integrates below ~1 rad/s, so a small voltage bias becomes a large "
                      "displacement drift):")
         lines.append("")
-        lines.append("| Model | Test data | voltage RMS (V) | " + " | ".join(f"{v} (V)" for v in variants) + " |")
+        lines.append("| Model | Test data | protocol voltage RMS (V) | "
+                     + " | ".join(f"{v} error RMS (V)" for v in variants) + " |")
         lines.append("|---|---|---|" + "---|" * len(variants))
         for r in rows:
             lines.append(f"| {r['model']} | Data #{r['test']} | {_fmt(r.get('voltage_rms_v'), 3)} | " +
