@@ -45,13 +45,13 @@ def pin(cpu=0):
         pass
 
 
-def train_model(plant, support, n_operators):
+def train_model(plant, support, n_operators, kernel="rbf"):
     from lsffc_cosim.cosim.fmu_slave import FMUSlave
     from lsffc_cosim.cosim.master import Master
     from lsffc_cosim.learning.inverse import InverseHysteresisModel
     from lsffc_cosim.paths import cache_dir
 
-    path = cache_dir() / "bench" / f"lssvm-{n_operators}-{support}"
+    path = cache_dir() / "bench" / (f"lssvm-{n_operators}-{support}" if kernel == "rbf" else f"lssvm-{n_operators}-linear")
     if path.exists() or path.with_suffix(".npz").exists():
         try:
             return InverseHysteresisModel.load(path if path.exists() else path.with_suffix(".npz")), path
@@ -62,7 +62,7 @@ def train_model(plant, support, n_operators):
     v = 0.45 * t * np.sin(t)  # Table 1 protocol V = A t sin t
     res = Master({"plant": FMUSlave(plant, "plant", {"inner_loop": False})}, [], H).run(
         n * H, inputs={"plant.u_valve": v}, record=["plant.x"])
-    model = InverseHysteresisModel(n_operators=n_operators, tune=False, gamma=100.0, sigma2=1.0,
+    model = InverseHysteresisModel(n_operators=n_operators, kernel=kernel, tune=False, gamma=100.0, sigma2=1.0,
                                    max_dual_samples=support, random_state=0)
     model.fit(res["plant.x"], v, H)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -196,6 +196,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--support", type=int, default=400, help="LS-SVM support vectors")
     ap.add_argument("--operators", type=int, default=100, help="stop operators")
+    ap.add_argument("--kernel", choices=["rbf", "linear"], default="rbf",
+                    help="LS-SVM kernel (linear: primal weights, --support ignored)")
     ap.add_argument("--ecospy", help="python interpreter of a venv with ecospy (skipped if not given)")
     ap.add_argument("--json", type=Path, help="also write the figures as JSON")
     args = ap.parse_args()
@@ -210,13 +212,13 @@ def main():
 
     n = args.steps
     plant = build_actuator_fmu("sharghi2020")
-    model, model_path = train_model(plant, args.support, args.operators)
+    model, model_path = train_model(plant, args.support, args.operators, args.kernel)
     off, amp, f = signal(model)
     t = H * np.arange(n + 1)
     xdes = off + amp * np.sin(2 * np.pi * f * t)
     bench = cache_dir() / "bench"
-    c_fmu = build_feedforward_native_fmu(model, bench / f"ff_native-{args.operators}-{args.support}.fmu")
-    py_fmu = build_feedforward_fmu(model_path, bench / f"ff_python-{args.operators}-{args.support}.fmu")
+    c_fmu = build_feedforward_native_fmu(model, bench / f"ff_native-{args.operators}-{args.support}-{args.kernel}.fmu")
+    py_fmu = build_feedforward_fmu(model_path, bench / f"ff_python-{args.operators}-{args.support}-{args.kernel}.fmu")
     gain_fmu = build_dlti_fmu([[0.0]], [[0.0]], [[0.0]], [[GAIN]], name="gain")
 
     def P():
@@ -288,7 +290,7 @@ def main():
     ctrl_us = 1e6 * (time.perf_counter() - t0) / m
 
     print(f"\n### Master benchmark: plant (sharghi2020 actuator FMU) + LS-SVM feed-forward "
-          f"({args.operators} stop operators, {len(getattr(model, 'support_', [])) or args.support} support vectors), "
+          f"({args.operators} stop operators, " + (f"{len(getattr(model, 'support_', [])) or args.support} support vectors" if args.kernel == "rbf" else "linear kernel") + "), "
           f"{n} steps of 1 ms, best of {args.repeat}, pinned to CPU 0\n")
     print("| configuration | us/step, LS-SVM controller | us/step, static-gain controller | note |")
     print("|---|---|---|---|")
