@@ -38,11 +38,17 @@ Fitted attributes (everything a code generator needs; all in the standardised sp
 * nystrom also: ``projection_`` = U diag(lambda^-1/2) (M, M'), ``coef_`` (M',) or (M', m) (weights of the
   Nystrom features); ``alpha_ = projection_ @ coef_``. Dual with a linear kernel also sets ``coef_``.
 * prediction: y = y_mean_ + y_scale_ * f(z). ``b_`` is a float for 1-D y, else an (m,) array.
+
+Conditioning checks (results unchanged, `ConditioningWarning` only): the dual and Nystrom ridge solves warn
+when their system's reciprocal condition estimate is below ``RCOND_MIN`` (1e-12) or the matrix is not
+numerically positive definite; a Nystrom fit warns when its basis captures less than ``NYS_MIN_TRACE`` (90 %)
+of the kernel's trace on the training data (too few retained eigenvalues to represent the data).
 """
 from __future__ import annotations
 
 import contextlib
 import numbers
+import warnings
 
 import numpy as np
 import scipy.linalg as sla
@@ -61,6 +67,17 @@ PROTOTYPES = ("renyi", "kmeans", "random")
 _CHUNK = 4096  # rows per kernel block in Nystrom fitting and in prediction
 _NYS_CUT = 1e-12  # relative eigenvalue cut-off of K(C, C) for the Nystrom features
 _SMALL = 2048  # below this size BLAS threads cost more than they give (and stall badly on a loaded machine)
+#: conditioning guard: a system matrix whose reciprocal condition estimate is below this is numerically
+#: unreliable (relative error bound cond * eps > 1e-4); `tune` scores such candidates +inf, `fit` warns
+RCOND_MIN = 1e-12
+#: a Nystrom basis must capture at least this fraction of the kernel's trace on the training data,
+#: sum_i ||phi(x_i)||^2 / sum_i k(x_i, x_i) (1 - the relative trace error of the Nystrom approximation);
+#: below it the retained eigenvalues are too few to represent the data (`fit` warns, `tune` scores +inf)
+NYS_MIN_TRACE = 0.9
+
+
+class ConditioningWarning(RuntimeWarning):
+    """A fit whose linear system or Nystrom basis is numerically unreliable (see RCOND_MIN, NYS_MIN_TRACE)."""
 
 
 _CONTROLLER = None
@@ -110,21 +127,35 @@ def solve_bordered(H: np.ndarray, Y: np.ndarray, overwrite: bool = False):
     return alpha, b, factor
 
 
-def ridge_with_bias(G: np.ndarray, s: np.ndarray, n: int, FtY: np.ndarray, ysum: np.ndarray, gamma: float):
+def ridge_with_bias(G: np.ndarray, s: np.ndarray, n: int, FtY: np.ndarray, ysum: np.ndarray, gamma: float,
+                    return_rcond: bool = False):
     """Primal ridge with unregularised bias from accumulated moments.
 
     G = F'F (p, p), s = F'1 (p,), n rows, FtY = F'Y (p, m), ysum = 1'Y (m,). Solves
-    [[G + I/gamma, s], [s', n]] [w; b] = [F'Y; 1'Y] by eliminating b (centring).
+    [[G + I/gamma, s], [s', n]] [w; b] = [F'Y; 1'Y] by eliminating b (centring). ``return_rcond=True`` also
+    returns the reciprocal 1-norm condition estimate of the centred system (0.0 if it is not positive definite).
     """
     Gc = G - np.outer(s, s) / n
     Gc[np.diag_indices_from(Gc)] += 1.0 / gamma
     rhs = FtY - np.outer(s, ysum) / n
+    anorm = float(np.abs(Gc).sum(axis=0).max()) if return_rcond else 0.0
     try:
-        w = sla.cho_solve(sla.cho_factor(Gc, lower=True, check_finite=False), rhs, check_finite=False)
+        c = sla.cho_factor(Gc, lower=True, check_finite=False)
+        w = sla.cho_solve(c, rhs, check_finite=False)
+        rcond = float(sla.lapack.dpocon(c[0], anorm, uplo="L")[0]) if return_rcond else None
     except np.linalg.LinAlgError:
         w = np.linalg.lstsq(Gc, rhs, rcond=None)[0]
+        rcond = 0.0
     b = (ysum - s @ w) / n
-    return w, b
+    return (w, b, rcond) if return_rcond else (w, b)
+
+
+def _warn_conditioning(what: str, rcond: float, est) -> None:
+    if not rcond >= RCOND_MIN:
+        warnings.warn(f"LSSVR {what}: the linear system is ill conditioned (reciprocal condition estimate "
+                      f"{rcond:.1e} < RCOND_MIN = {RCOND_MIN:g}) at gamma={est.gamma:g}, sigma2={est.sigma2:g}; "
+                      f"the fitted model is numerically unreliable (lower gamma, or sigma2 for RBF)",
+                      ConditioningWarning, stacklevel=4)
 
 
 # ----------------------------------------------------------------------------------------------- prototypes
@@ -321,7 +352,10 @@ class LSSVR(RegressorMixin, BaseEstimator):
         elif self.solver_ == "dual":
             H = kernel_matrix(Z, Z, **self._kernel_params())
             H[np.diag_indices_from(H)] += 1.0 / gamma
-            alpha, b, _ = solve_bordered(H, Ys, overwrite=True)
+            anorm = float(H.sum(axis=0).max()) if H.min() >= 0.0 else float(np.abs(H).sum(axis=0).max())
+            alpha, b, factor = solve_bordered(H, Ys, overwrite=True)
+            rcond = 0.0 if factor[0] != "chol" else float(sla.lapack.dpocon(factor[1][0], anorm, uplo="U")[0])
+            _warn_conditioning("dual solve", rcond, self)
             self.support_vectors_ = Z
             self.alpha_ = alpha
             if self.kernel == "linear":
@@ -356,7 +390,14 @@ class LSSVR(RegressorMixin, BaseEstimator):
             KtY += Kc.T @ Ys[start:start + _CHUNK]
         G = P.T @ KtK @ P
         G = 0.5 * (G + G.T)
-        w, b = ridge_with_bias(G, P.T @ ks, N, P.T @ KtY, Ys.sum(axis=0), gamma)
+        coverage = float(np.trace(G)) / max(float(np.sum(kernel_diag(Z, **kp))), 1e-300)
+        if not coverage >= NYS_MIN_TRACE:
+            warnings.warn(f"LSSVR Nystrom basis: the {P.shape[1]} retained eigenvalues of K(C, C) ({M} prototypes) "
+                          f"capture {coverage:.1%} of the kernel's trace on the training data (< NYS_MIN_TRACE = "
+                          f"{NYS_MIN_TRACE:.0%}): too few to represent the data; use more prototypes "
+                          f"(n_components) or a wider kernel", ConditioningWarning, stacklevel=4)
+        w, b, rcond = ridge_with_bias(G, P.T @ ks, N, P.T @ KtY, Ys.sum(axis=0), gamma, return_rcond=True)
+        _warn_conditioning("Nystrom ridge solve", rcond, self)
         self.support_vectors_ = C
         self.projection_ = P
         self.coef_ = w

@@ -19,7 +19,21 @@ space), then scipy Nelder-Mead from the CSA optimum with LS-SVMlab's ``simplex.m
 maxiter 15, maxfev 25, xatol = fatol = 1e-6); the refined point is kept only if it is not worse.
 ``"grid"``: a 7x7 grid over log gamma in [-5, 15] x log sigma2 in [-5, 10] (7 points over log gamma for 1-D),
 then a second 7x7 grid zoomed (spacing / 3) around the best point (LS-SVMlab's gridsearch does two grids).
-Log parameters are clipped to [-50, 50]. All randomness (folds, CSA) comes from ``random_state``.
+
+Search box: every evaluated point satisfies |ln gamma|, |ln p2| <= ``BOX`` = 15 (CSA's bound, ``csa_options
+["redraw"][1]`` if given). CSA keeps its probes inside by redrawing; the Nelder-Mead stage runs scipy's bounded
+Nelder-Mead (``bounds=``: every trial point is clipped to the box) from an initial simplex whose offsets point
+inwards at the box edge; the zoomed grid is shifted inside the box. Unbounded, the simplex used to walk to
+gamma ~ 1e13, sigma2 ~ 1e8-1e11, where the kernel solve is near-singular and the cost meaningless.
+
+Conditioning guard: a candidate whose system is numerically unreliable costs ``+inf`` (the search moves
+away): dual -- H = K + I/gamma not positive definite (Cholesky fails) or its reciprocal 1-norm condition
+estimate (LAPACK dpocon, O(N^2) after the factorisation) below ``RCOND_MIN`` = 1e-12; Nystrom -- the 2-norm
+condition number of the centred feature system Phi'Phi + I/gamma above 1 / ``RCOND_MIN``; any kernel -- a
+non-finite cost or a LinAlgError. The linear-kernel primal costs (eigen-decomposition with eigenvalues clipped
+at 0) are stable for every gamma and are not guarded. A Nystrom basis that captures too little of the kernel
+is not refused here (its cost is an honest estimate of what `LSSVR.fit` builds, which then warns).
+All randomness (folds, CSA) comes from ``random_state``; equal seeds give equal bits.
 
 Which model the costs describe follows the estimator's solver for N (``solver="auto"`` as in `LSSVR`): primal
 (linear kernel; O(N d) per LOO/GCV evaluation, O(L d^3 + N d) per CV evaluation), dual (O(N^3) per evaluation:
@@ -41,10 +55,12 @@ except ImportError:
 from ..progress import Progress
 from .csa import csa
 from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
-from .lssvr import _NYS_CUT, LSSVR, blas_single_thread, select_prototypes
+from .lssvr import _NYS_CUT, RCOND_MIN, LSSVR, blas_single_thread, select_prototypes
 
 COSTS = ("loo", "cv", "gcv")
 METHODS = ("csa+simplex", "grid")
+#: search box of the log parameters: |ln gamma|, |ln p2| <= BOX (LS-SVMlab's CSA bound, ``csa`` redraw[1])
+BOX = 15.0
 
 
 def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> list[np.ndarray]:
@@ -57,50 +73,51 @@ def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> l
 
 
 # ------------------------------------------------------------------------------------------- dual costs
-def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None, overwrite=False) -> float:
+def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None, overwrite=False,
+              rcond_min: float = RCOND_MIN) -> float:
     """MSE cost (mean over samples and outputs) of the dual LS-SVM with Gram K and targets Y (N, m).
 
-    ``overwrite=True`` factorises K in place (no N^2 copy) and raises LinAlgError when K + I/gamma is not
-    numerically positive definite (the caller rebuilds K and retries without overwrite, which falls back to
-    a pseudo-inverse like LS-SVMlab).
+    Conditioning guard: returns ``math.inf`` when H = K + I/gamma is numerically not positive definite (Cholesky
+    fails) or its reciprocal 1-norm condition estimate (LAPACK dpocon) is below ``rcond_min`` -- there the
+    closed-form costs lose every significant digit and would only mislead the search. ``overwrite=True``
+    factorises K in place (no N^2 copy; K is destroyed).
     """
     N = K.shape[0]
     H = K if overwrite else K.copy()
     H.flat[::N + 1] += 1.0 / gamma
+    # 1-norm of the symmetric H (column sums; abs only if some entry is negative) for the condition estimate
+    anorm = float(H.sum(axis=0).max()) if H.min() >= 0.0 else float(np.abs(H).sum(axis=0).max())
+    if not math.isfinite(anorm):
+        return math.inf
     # H is symmetric and C-ordered: H.T is the F-ordered view LAPACK factorises and inverts in place
     c, info = sla.lapack.dpotrf(H.T, lower=1, clean=1, overwrite_a=1)
-    if info == 0:
-        Linv, info = sla.lapack.dtrtri(c, lower=1, overwrite_c=1)     # H^-1 = Linv' Linv
-    Hinv_cols = None
     if info != 0:
-        if overwrite:
-            raise np.linalg.LinAlgError("K + I/gamma is not numerically positive definite")
-        H = K.copy()
-        H.flat[::N + 1] += 1.0 / gamma
-        Hinv_cols = np.linalg.pinv(H, hermitian=True)
-        Linv = None
+        return math.inf
+    rcond, info = sla.lapack.dpocon(c, anorm, uplo="L")
+    if info != 0 or not rcond >= rcond_min:
+        return math.inf
+    Linv, info = sla.lapack.dtrtri(c, lower=1, overwrite_c=1)     # H^-1 = Linv' Linv
+    if info != 0:
+        return math.inf
     rhs = np.column_stack([Y, np.ones(N)])
-    sol = Linv.T @ (Linv @ rhs) if Linv is not None else Hinv_cols @ rhs
+    sol = Linv.T @ (Linv @ rhs)
     nu, v = sol[:, -1], sol[:, :-1]
     s = nu.sum()
     alpha = v - np.outer(nu, v.sum(axis=0) / s)
     if cost == "loo":
-        dH = np.einsum("ij,ij->j", Linv, Linv) if Linv is not None else np.diag(Hinv_cols).copy()
+        dH = np.einsum("ij,ij->j", Linv, Linv)
         Cdiag = dH - nu ** 2 / s
         r = alpha / Cdiag[:, None]
         return float(np.mean(r ** 2))
     if cost == "gcv":
-        dH = np.einsum("ij,ij->j", Linv, Linv) if Linv is not None else np.diag(Hinv_cols).copy()
+        dH = np.einsum("ij,ij->j", Linv, Linv)
         trC = dH.sum() - nu @ nu / s
         e = alpha / gamma
         return float(np.mean(e ** 2) / (trC / (gamma * N)) ** 2)
     total = 0.0
     for f in folds:
-        if Linv is not None:
-            B = Linv[:, f]
-            Cff = B.T @ B
-        else:
-            Cff = Hinv_cols[np.ix_(f, f)].copy()
+        B = Linv[:, f]
+        Cff = B.T @ B
         Cff -= np.outer(nu[f], nu[f]) / s
         e = np.linalg.solve(Cff, alpha[f])
         total += float(np.mean(e ** 2))
@@ -109,10 +126,17 @@ def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None,
 
 # ------------------------------------------------------------------------------------------- primal costs
 class PrimalCost:
-    """Ridge-with-unregularised-bias costs on a fixed feature matrix Phi (N, p); precomputes per-fold moments."""
+    """Ridge-with-unregularised-bias costs on a fixed feature matrix Phi (N, p); precomputes per-fold moments.
 
-    def __init__(self, Phi: np.ndarray, Y: np.ndarray, cost: str, folds=None):
+    ``cond_max``: conditioning guard (None: off). The cost is ``math.inf`` when the 2-norm condition number of the
+    centred, regularised normal matrix Phi_c'Phi_c + I/gamma of all N rows exceeds ``cond_max`` (used for Nystrom
+    features, whose small eigen-directions carry rounding noise; the linear kernel's eigen-route below is
+    stable for any gamma and runs unguarded).
+    """
+
+    def __init__(self, Phi: np.ndarray, Y: np.ndarray, cost: str, folds=None, cond_max=None):
         self.cost, self.Y, self.N = cost, Y, Phi.shape[0]
+        self.cond_max = cond_max
         if cost in ("loo", "gcv"):
             mu, ym = Phi.mean(axis=0), Y.mean(axis=0)
             Pc = Phi - mu
@@ -131,8 +155,19 @@ class PrimalCost:
             self.Rf = [Zf.T @ Yf for Zf, Yf in zip(self.Zf, self.Yf)]
             self.G = sum(self.Gf)
             self.R = sum(self.Rf)
+            if cond_max is not None:
+                p, G = self.G.shape[0] - 1, self.G
+                self.lam = np.maximum(np.linalg.eigvalsh(G[:p, :p] - np.outer(G[:p, p], G[:p, p]) / G[p, p]), 0.0)
+
+    def ill_conditioned(self, gamma: float) -> bool:
+        """True if the guard (``cond_max``) rejects ``gamma``."""
+        if self.cond_max is None or self.lam.size == 0:
+            return False
+        return not (self.lam.max() + 1.0 / gamma) <= self.cond_max * (self.lam.min() + 1.0 / gamma)
 
     def __call__(self, gamma: float) -> float:
+        if self.ill_conditioned(gamma):
+            return math.inf
         if self.cost in ("loo", "gcv"):
             dinv = 1.0 / (self.lam + 1.0 / gamma)
             fit = self.A @ (dinv[:, None] * self.AtY)
@@ -156,7 +191,7 @@ class PrimalCost:
 
 
 # ------------------------------------------------------------------------------------------- search
-def _grid(objective, dim):
+def _grid(objective, dim, box=BOX):
     hist_best = None
     if dim == 1:
         axes = [np.linspace(-5, 15, 7)]
@@ -168,7 +203,10 @@ def _grid(objective, dim):
         i = int(np.argmin(vals))
         hist_best = (pts[i], vals[i])
         if stage == 0:
-            axes = [c + (a[1] - a[0]) / 3 * np.linspace(-3, 3, 7) for c, a in zip(pts[i], axes)]
+            # the zoomed grid is shifted, not cut, to stay inside the box
+            h = [(a[1] - a[0]) / 3 for a in axes]
+            axes = [min(max(c, -box + 3 * hc), box - 3 * hc) + hc * np.linspace(-3, 3, 7)
+                    for c, hc in zip(pts[i], h)]
     return hist_best
 
 
@@ -225,10 +263,7 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         def raw_cost(g, p2):
             if est.kernel == "linear":
                 return dual_cost(base, Ys, g, cost, fold_idx)
-            try:                                  # a fresh Gram matrix: factorise it in place
-                return dual_cost(gram(p2), Ys, g, cost, fold_idx, overwrite=True)
-            except np.linalg.LinAlgError:
-                return dual_cost(gram(p2), Ys, g, cost, fold_idx)
+            return dual_cost(gram(p2), Ys, g, cost, fold_idx, overwrite=True)   # a fresh Gram: in place
     else:
         M = min(N, est.n_components if est.n_components is not None else 1000)
         C = select_prototypes(Z, M, est.prototypes, rng=np.random.default_rng(est.random_state), **kp)
@@ -238,7 +273,7 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
             lam, U = np.linalg.eigh(kernel_matrix(C, C, **kk))
             keep = lam > _NYS_CUT * max(lam.max(), 1e-300)
             Phi = kernel_matrix(Z, C, **kk) @ (U[:, keep] / np.sqrt(lam[keep]))
-            return PrimalCost(Phi, Ys, cost, fold_idx)(g)
+            return PrimalCost(Phi, Ys, cost, fold_idx, cond_max=1.0 / RCOND_MIN)(g)
 
     history = []
     cache = {}
@@ -247,8 +282,10 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         copt.get("fe_max", 40) / copt.get("ft_steps", 20) / copt.get("n_particles", 5))))
     bar = Progress(98 if method == "grid" else n_csa + 25, f"tune ({cost}, N={N})", enabled=verbose)
 
+    box = float(copt.get("redraw", (10.0, BOX))[1]) if method == "csa+simplex" else BOX
+
     def objective(logp, stage):
-        logp = np.clip(np.asarray(logp, dtype=float), -50.0, 50.0)
+        logp = np.clip(np.asarray(logp, dtype=float), -box, box)
         key = tuple(logp.tolist())
         if key in cache:
             val = cache[key]
@@ -273,19 +310,24 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
     # primal costs are small-matrix work per evaluation, where BLAS threads only add stalls
     with np.errstate(all="ignore"), blas_single_thread(0 if solver == "primal" else N):
         if method == "grid":
-            best_x, best_f = _grid(lambda p: objective(p, "grid"), dim)
+            best_x, best_f = _grid(lambda p: objective(p, "grid"), dim, box)
         else:
             best_x, best_f, _ = csa(lambda p: objective(p, "csa"), dim, random_state=rng, **copt)
             if best_f != 0.0:
                 sopt = {"delta": 1.2, "maxiter": 15, "maxfev": 25, "xatol": 1e-6, "fatol": 1e-6}
                 sopt.update(simplex_options or {})
-                simplex = best_x[None, :] + np.vstack([np.zeros(dim), sopt["delta"] * np.eye(dim)])
+                # the simplex stays in CSA's box: offsets that would leave it point the other way, and
+                # scipy's bounded Nelder-Mead clips every trial point to the box
+                best_x = np.clip(best_x, -box, box)
+                step = np.where(best_x + sopt["delta"] <= box, sopt["delta"], -sopt["delta"])
+                simplex = best_x[None, :] + np.vstack([np.zeros(dim), np.diag(step)])
                 res = minimize(lambda p: objective(p, "simplex"), best_x, method="Nelder-Mead",
+                               bounds=[(-box, box)] * dim,
                                options={"initial_simplex": simplex, "maxiter": sopt["maxiter"],
                                         "maxfev": sopt["maxfev"], "xatol": sopt["xatol"],
                                         "fatol": sopt["fatol"]})
                 if res.fun <= best_f:
-                    best_x, best_f = np.clip(res.x, -50, 50), float(res.fun)
+                    best_x, best_f = np.clip(res.x, -box, box), float(res.fun)
     bar.close(f"best {best_f:.4g}")
     best = {"gamma": math.exp(best_x[0])}
     if second:
