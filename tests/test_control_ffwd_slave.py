@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from lsffc_cosim.control.feedforward import FeedForwardController, check_model_file
+from lsffc_cosim.cosim.slave import Slave
 from lsffc_cosim.errors import InputError
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
@@ -141,3 +142,63 @@ def test_bad_model_files_are_refused_with_their_name(tmp_path, linear_model):
     path = m.fit(x, v, DT, extra=extra).save(tmp_path / "extra.npz")
     with pytest.raises(InputError, match="p_load"):
         check_model_file(path)
+
+
+def test_master_accessors_and_deferred_steps_stream_bit_for_bit(linear_model):
+    """What the master does per macro step: `bind` accessors (the base class's fast ones: the controller does not
+    override get/set), set, get, `step_deferred` (no post-step refresh); state taken between steps replays."""
+    x, _ = _record(800, seed=6)
+    ref = linear_model.predict(x, DT)
+    ctrl = FeedForwardController(linear_model)
+    assert type(ctrl).get is Slave.get and type(ctrl).set is Slave.set
+    ctrl.setup(0.0)
+    set_x, get_u = ctrl.bind(["x_des"], ["u"])
+    got = []
+    for k, xk in enumerate(x):
+        set_x([xk])
+        got.append(get_u()[0])
+        if k == 400:
+            state = ctrl.get_state()
+        ctrl.step_deferred(k * DT, DT)
+    assert np.array_equal(got, ref)
+    ctrl.set_state(state)                 # held prediction of sample 400, memory of samples < 400
+    assert ctrl.get(["u"])[0] == ref[400]
+    replay = []
+    for k in range(400, 800):
+        if k > 400:
+            set_x([x[k]])
+        replay.append(get_u()[0])
+        ctrl.step_deferred(k * DT, DT)
+    assert np.array_equal(replay, ref[400:])
+
+
+def test_output_after_a_step_without_new_input_is_the_prediction_on_the_new_memory(linear_model):
+    """get after step (no set): the input is held, so u is the model's prediction of the record with x_k
+    repeated at sample k + 1 (independent reference: batch predict of that record)."""
+    x, _ = _record(300, seed=8)
+    ctrl = FeedForwardController(linear_model)
+    ctrl.setup(0.0)
+    for k in range(120):
+        ctrl.set(["x_des"], [x[k]])
+        ctrl.step(k * DT, DT)
+    held = ctrl.get(["u"])[0]
+    assert held == linear_model.predict(np.concatenate([x[:120], [x[119]]]), DT)[-1]
+    ctrl.step(120 * DT, DT)                    # the held input is committed as sample 120
+    ctrl.set(["x_des"], [x[121]])
+    assert ctrl.get(["u"])[0] == linear_model.predict(np.concatenate([x[:120], [x[119], x[121]]]), DT)[-1]
+
+
+def test_non_finite_input_is_refused_without_touching_the_memory(linear_model):
+    x, _ = _record(100, seed=9)
+    ref = linear_model.predict(x, DT)
+    ctrl = FeedForwardController(linear_model)
+    ctrl.setup(0.0)
+    got = []
+    for k, xk in enumerate(x):
+        if k == 50:
+            with pytest.raises(InputError, match="x_des"):
+                ctrl.set(["x_des"], [float("nan")])
+        ctrl.set(["x_des"], [xk])
+        got.append(ctrl.get(["u"])[0])
+        ctrl.step(k * DT, DT)
+    assert np.array_equal(got, ref)

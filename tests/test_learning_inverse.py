@@ -242,3 +242,78 @@ def test_max_train_samples_subsamples_rows_after_features():
     for bad in (dict(max_train_samples=1), dict(tune_max_samples=0.5), dict(clip_margin=-1.0)):
         with pytest.raises(ValueError, match=list(bad)[0]):
             InverseHysteresisModel(n_operators=3, kernel="linear", **bad).fit(x, v, DT)
+
+
+def _same_state(a, b):
+    if a.keys() != b.keys():
+        return False
+    if not a["started"]:
+        return True
+    return (a["dx"] == b["dx"] and a["lagbuf"] == b["lagbuf"] and a["dex"] == b["dex"]
+            and a["play"].keys() == b["play"].keys()
+            and all(np.array_equal(a["play"][n], b["play"][n]) for n in a["play"]))
+
+
+@pytest.mark.parametrize("name, kw, dat", list(_models()), ids=[m[0] for m in _models()])
+def test_peek_is_non_committing_and_peek_commit_equals_predict(name, kw, dat):
+    """A master probing provisional inputs (peek) between samples must not touch the memory: peek + commit of the
+    final input of each sample reproduces batch predict bit for bit, and get_state ignores a pending peek."""
+    x, v, e = dat
+    m = InverseHysteresisModel(**kw).fit(x, v, DT, extra=e)
+    xs = x[0] if isinstance(x, list) else x
+    es = e[0] if isinstance(e, list) else e
+    n = min(300, xs.size)
+    pred = m.predict(xs[:n], DT, extra=None if es is None else es[:n])
+    m.reset()
+    rng = np.random.default_rng(7)
+    got = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OutOfRangeWarning)     # provisional inputs may leave the range
+        for k in range(n):
+            ek = None if es is None else es[k]
+            before = m.get_state()
+            for _ in range(int(rng.integers(0, 3))):
+                m.peek(xs[k] + rng.normal(scale=0.3 * np.std(xs)), None if ek is None else ek + 0.1)
+            assert _same_state(m.get_state(), before)
+            got.append(m.peek(xs[k], ek))
+            m.commit()
+    assert np.array_equal(np.array(got), pred)
+
+
+def test_commit_needs_a_peek_and_set_state_drops_it():
+    _, x = record(n=300)
+    m = InverseHysteresisModel(n_operators=6, kernel="linear", tune=False).fit(x, pi_valve(x, 6), DT)
+    m.reset()
+    with pytest.raises(RuntimeError, match="peek"):
+        m.commit()
+    ref = m.predict(x, DT)
+    for k in range(100):
+        m.step(x[k])
+    saved = m.get_state()
+    m.peek(x[100])
+    m.commit()
+    m.peek(x[101])
+    m.set_state(saved)                   # restore: the pending sample is gone, memory back at sample 100
+    with pytest.raises(RuntimeError, match="peek"):
+        m.commit()
+    assert np.array_equal([m.step(x[k]) for k in range(100, 300)], ref[100:])
+    with pytest.raises(ValueError, match="play vector"):
+        m.set_state({**saved, "play": {"x": np.zeros(3)}})
+
+
+def test_streaming_state_format_is_the_feature_builders():
+    """get_state stays interchangeable with FeatureBuilder's streaming state (FMU state files hold it)."""
+    _, x = record(n=200)
+    m = InverseHysteresisModel(n_operators=5, kernel="linear", tune=False, lags=2, derivative="filtered",
+                               derivative_cutoff_hz=30.0, stop_inputs=("x", "xdot")).fit(x, pi_valve(x, 5), DT)
+    m.reset()
+    assert m.get_state() == {"started": False}
+    fb = m.features_
+    fb.reset()
+    for k in range(50):
+        Fk = fb.step(x[k])
+        assert m.step(x[k]) == m._f_row(Fk)          # the reference recursion of features.py, unchanged
+    b = fb.get_state()
+    assert _same_state(m.get_state(), b)
+    m.set_state(b)
+    assert m.step(x[50]) == m._f_row(fb.step(x[50]))

@@ -86,8 +86,9 @@ class FeedForwardController(Slave):
             model = None
         self._given = model
         self._model = None
+        # True while the outputs do not hold the model's (non-committing) `peek` for the current input, e.g.
+        # after a state restore; `_do_step` then peeks before it commits
         self._dirty = True
-        self._peeked = None          # committed model state while a prediction for the current input is held
         self.on_warning: Callable[[str], None] | None = None
         super().__init__(name, parameters)
 
@@ -121,44 +122,34 @@ class FeedForwardController(Slave):
         if math.isnan(u_min) or math.isnan(u_max) or u_min > u_max:
             raise InputError(f"{self.name}: u_min ({u_min}) must not be greater than u_max ({u_max})")
         self._model.reset()
-        self._peeked = None
         self._out_prev = False
         self._h_warned = False
         self._dirty = True
 
     def _outputs(self) -> None:
-        # lazily: the prediction is computed on the first `get` after the input changed
-        self._dirty = True
+        # after every input change (and setup/step): the prediction for the current input from the committed
+        # memory (`peek`), so `get` is the base class's and `bind` gives the master its fast accessors
+        if self._model is not None:
+            self._compute()
 
     def _compute(self) -> None:
-        m = self._model
         x = float(self.values["x_des"])
         if not math.isfinite(x):
             raise InputError(f"{self.name}: input x_des = {x} is not finite")
         out = x < self._lo - self._tol or x > self._hi + self._tol
-        if out and self.values["clamp"]:
-            x = min(max(x, self._lo), self._hi)
-            out_for_model = False
+        if out:
+            if self.values["clamp"]:
+                v = self._model.peek(min(max(x, self._lo), self._hi))
+            else:
+                with warnings.catch_warnings():   # reported through on_warning (once per excursion) instead
+                    warnings.simplefilter("ignore")
+                    v = self._model.peek(x)
         else:
-            out_for_model = out
-        if self._peeked is None:
-            self._peeked = m.get_state()
-        else:
-            m.set_state(self._peeked)
-        if out_for_model:
-            with warnings.catch_warnings():   # reported through on_warning (once per excursion) instead
-                warnings.simplefilter("ignore")
-                v = m.step(x)
-        else:
-            v = m.step(x)
-        self.values["u"] = min(max(v, float(self.values["u_min"])), float(self.values["u_max"]))
-        self.values["x_des_out_of_range"] = 1.0 if out else 0.0
+            v = self._model.peek(x)
+        values = self.values
+        values["u"] = min(max(v, float(values["u_min"])), float(values["u_max"]))
+        values["x_des_out_of_range"] = 1.0 if out else 0.0
         self._dirty = False
-
-    def get(self, names):
-        if self._dirty and self._model is not None and hasattr(self, "time"):
-            self._compute()
-        return super().get(names)
 
     def _do_step(self, t: float, h: float) -> None:
         if self._dirty:
@@ -174,20 +165,19 @@ class FeedForwardController(Slave):
             self._h_warned = True
             self._warn(f"communication step {h:g} s differs from the model's sample time {dt:g} s; the features "
                        f"(derivative, stop-operator memory) are those of one training sample per step")
-        self._peeked = None          # the prediction made for this input is now the committed memory
+        self._model.commit()         # the sample peeked for this input joins the memory
+        self._dirty = True           # the outputs now belong to the previous memory until the next `_outputs`
 
     def _get_internal(self):
         m = self._model
         if m is None:
             return None
-        committed = self._peeked if self._peeked is not None else m.get_state()
-        return {"model": committed, "out_prev": self._out_prev, "h_warned": self._h_warned}
+        return {"model": m.get_state(), "out_prev": self._out_prev, "h_warned": self._h_warned}
 
     def _set_internal(self, internal) -> None:
         if internal is None:
             return
         self._model.set_state(internal["model"])
-        self._peeked = None
         self._out_prev = internal["out_prev"]
         self._h_warned = internal["h_warned"]
         self._dirty = True

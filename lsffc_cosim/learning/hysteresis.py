@@ -91,6 +91,34 @@ def _stop_from_play(x, p, r):
     return np.minimum(np.maximum(x - p, -r), r)
 
 
+def play_stop_step(x_k: float, r: np.ndarray, neg_r: np.ndarray, p_prev: np.ndarray, p_out: np.ndarray,
+                   s_out: np.ndarray) -> None:
+    """One streaming sample of a bank, in place and without temporaries (the per-step hot path).
+
+    ``p_out = min(max(p_prev, x_k - r), x_k + r)`` and ``s_out = min(max(x_k - p_out, -r), r)`` (``neg_r`` is
+    ``-r``, precomputed): the same float operations as the batch scan and `_stop_from_play`, so the same bits.
+    ``p_out`` must not alias ``p_prev`` (it holds ``x_k - r`` before the clamp); ``s_out`` is scratch first.
+    """
+    np.subtract(x_k, r, out=p_out)
+    np.add(x_k, r, out=s_out)
+    _clip(p_prev, p_out, s_out, out=p_out)
+    np.subtract(x_k, p_out, out=s_out)
+    _clip(s_out, neg_r, r, out=s_out)
+
+
+def _clip_minmax(a, lo, hi, out):
+    np.maximum(a, lo, out=out)
+    return np.minimum(out, hi, out=out)
+
+
+try:
+    # numpy's clip ufunc (what np.clip dispatches to, without its Python wrapper): min(max(a, lo), hi) in one
+    # pass, the same selects as np.maximum then np.minimum for finite values (inputs are checked finite)
+    from numpy._core.umath import clip as _clip
+except ImportError:             # pragma: no cover - other numpy layouts
+    _clip = _clip_minmax
+
+
 def play_operator(x, r, p0=0.0) -> np.ndarray:
     """Play (backlash) operator of the series ``x`` for threshold(s) ``r``.
 
@@ -176,10 +204,11 @@ class StopOperatorBank:
 
     def step(self, x_k: float) -> np.ndarray:
         """Advance one sample; returns the n stop outputs (a new array)."""
-        x_k = float(x_k)
-        p = np.minimum(np.maximum(self._p, x_k - self.thresholds_), x_k + self.thresholds_)
+        r = self.thresholds_
+        p, s = np.empty_like(r), np.empty_like(r)
+        play_stop_step(float(x_k), r, -r, self._p, p, s)
         self._p = p
-        return _stop_from_play(x_k, p, self.thresholds_)
+        return s
 
     def get_state(self) -> np.ndarray:
         self._check_fitted()

@@ -46,6 +46,7 @@ import warnings
 import numpy as np
 
 from .features import FeatureBuilder, _check_series, check_dt
+from .hysteresis import play_stop_step
 from .lssvr import LSSVR, blas_single_thread
 from .modelfile import load_model, save_model
 
@@ -225,6 +226,10 @@ class InverseHysteresisModel:
         self._range_warned = False
         self._sv_sq = (np.einsum("ij,ij->i", r.support_vectors_, r.support_vectors_)
                        if r.solver_ != "primal" else None)
+        self._f_row = _row_evaluator(self)
+        tol = 1e-9 * max(1.0, self.x_range_[1] - self.x_range_[0])
+        self._x_lo, self._x_hi = self.x_range_[0] - tol, self.x_range_[1] + tol
+        self._stream = _Stream(self)
         self.reset()
 
     # ------------------------------------------------------------------ public fitted pieces
@@ -256,28 +261,8 @@ class InverseHysteresisModel:
     support_vectors_ = property(lambda self: getattr(self.regressor_, "support_vectors_", None))
     projection_ = property(lambda self: getattr(self.regressor_, "projection_", None))
 
-    # ------------------------------------------------------------------ evaluation of one feature vector
-    def _f_row(self, Fk: np.ndarray) -> float:
-        """LS-SVM output for one feature row; batch predict calls the same code (bit-identical to step)."""
-        r = self.regressor_
-        z = (Fk - r.x_mean_) / r.x_scale_
-        if r.solver_ == "primal":
-            f = float(np.dot(z, r.coef_)) + r.b_
-        else:
-            g = r.support_vectors_ @ z
-            if r.kernel == "rbf":
-                d2 = self._sv_sq - 2.0 * g + float(np.dot(z, z))
-                np.maximum(d2, 0.0, out=d2)
-                k = np.exp(d2 * (-0.5 / r.sigma2))
-            elif r.kernel == "linear":
-                k = g
-            else:
-                k = (g + r.coef0) ** r.degree
-            f = float(np.dot(k, r.alpha_)) + r.b_
-        v = r.y_mean_[0] + r.y_scale_[0] * f
-        if self.output_clip_ is not None:
-            v = min(max(v, self.output_clip_[0]), self.output_clip_[1])
-        return float(v)
+    # ``_f_row(Fk) -> v`` (one feature row -> clipped command) is built by `_row_evaluator` at fit/load; batch
+    # ``predict(exact=True)`` and streaming `peek`/`step` both call it, so they agree bit for bit.
 
     def _warn_range(self, lo, hi, what):
         if self._range_warned:
@@ -330,28 +315,56 @@ class InverseHysteresisModel:
         """Back to the initial state (virgin stop operators, lags = first sample)."""
         self._check_fitted()
         self.features_.reset()
+        self._stream.reset()
+
+    def peek(self, x_k: float, extra_k=None) -> float:
+        """The prediction for sample ``x_k`` from the committed memory, without changing it.
+
+        ``commit()`` then makes that sample part of the memory; another ``peek`` before it replaces the pending
+        sample. ``peek`` + ``commit`` is `step`.
+        """
+        x_k = float(x_k)
+        if self._stream.n_extra:
+            extra_k = self._check_extra(extra_k)
+            if not math.isfinite(x_k):
+                raise ValueError("x_k / extra_k must be finite")
+            if not self._range_warned:
+                self._check_range(np.array([x_k]), extra_k[None, :])
+        else:
+            if not math.isfinite(x_k):
+                raise ValueError("x_k / extra_k must be finite")
+            if not self._range_warned and not (self._x_lo <= x_k <= self._x_hi):
+                self._check_range(np.array([x_k]), None)
+        return self._stream.peek(x_k, extra_k)
+
+    def commit(self) -> None:
+        """Make the sample of the last `peek` part of the memory (the next prediction is for sample k + 1)."""
+        self._stream.commit()
 
     def step(self, x_k: float, extra_k=None) -> float:
         """One sample of the streaming form; equals ``predict`` of the whole record bit for bit."""
-        x_k = float(x_k)
-        m = self.features_.n_extra_
-        if m:
-            if extra_k is None:
-                raise ValueError(f"extra_k is required ({m} channel(s): {self.extra_names_})")
-            extra_k = np.asarray(extra_k, dtype=float).reshape(-1)
-            if extra_k.shape[0] != m:
-                raise ValueError(f"extra_k has {extra_k.shape[0]} values, the model expects {m}")
-        if not math.isfinite(x_k) or (m and not np.all(np.isfinite(extra_k))):
+        v = self.peek(x_k, extra_k)
+        self._stream.commit()
+        return v
+
+    def _check_extra(self, extra_k):
+        m = self._stream.n_extra
+        if extra_k is None:
+            raise ValueError(f"extra_k is required ({m} channel(s): {self.extra_names_})")
+        extra_k = np.asarray(extra_k, dtype=float).reshape(-1)
+        if extra_k.shape[0] != m:
+            raise ValueError(f"extra_k has {extra_k.shape[0]} values, the model expects {m}")
+        if not np.all(np.isfinite(extra_k)):
             raise ValueError("x_k / extra_k must be finite")
-        if not self._range_warned:
-            self._check_range(np.array([x_k]), extra_k[None, :] if m else None)
-        return self._f_row(self.features_.step(x_k, extra_k))
+        return extra_k
 
     def get_state(self):
-        return self.features_.get_state()
+        """The committed streaming state (a pending `peek` is not part of it), in `FeatureBuilder`'s format."""
+        return self._stream.get_state()
 
     def set_state(self, state):
-        self.features_.set_state(state)
+        """Restore a `get_state` result; drops a pending `peek`."""
+        self._stream.set_state(state)
 
     # ------------------------------------------------------------------ files
     def save(self, path):
@@ -444,3 +457,163 @@ class InverseHysteresisModel:
             raise ValueError(f"model file {path}: {exc}") from None
         self._post_fit()
         return self
+
+
+# ---------------------------------------------------------------------- streaming hot path
+def _row_evaluator(model):
+    """``f(Fk) -> v`` for one feature row with preallocated buffers, shared by `predict(exact=True)` and `peek`.
+
+    The algebra is the module docstring's, in the same float operations as `LSSVR` (z = (F - mean) / scale,
+    then the primal dot product or the kernel row); only the temporaries are preallocated. The returned
+    function is not reentrant (one model, one thread).
+    """
+    r = model.regressor_
+    mean, scale = r.x_mean_, r.x_scale_      # the fitted arrays as they are (same layout -> same BLAS path, bits)
+    b, y_mean, y_scale = float(r.b_), float(r.y_mean_[0]), float(r.y_scale_[0])
+    clip = model.output_clip_
+    lo, hi = (-math.inf, math.inf) if clip is None else (float(clip[0]), float(clip[1]))
+    z = np.empty(mean.shape[0])
+    sub, div, dot = np.subtract, np.divide, np.dot
+    if r.solver_ == "primal":
+        coef = r.coef_
+
+        def f_row(Fk):
+            sub(Fk, mean, out=z)
+            div(z, scale, out=z)
+            v = y_mean + y_scale * (float(dot(z, coef)) + b)
+            return float(min(max(v, lo), hi)) if clip is not None else float(v)
+        return f_row
+    sv, alpha, sv_sq = r.support_vectors_, r.alpha_, model._sv_sq
+    g = np.empty(sv.shape[0])
+    k = np.empty(sv.shape[0])
+    kernel, coef0, degree = r.kernel, r.coef0, r.degree
+    neg_half_over_s2 = -0.5 / r.sigma2
+    matmul, mul, add, maximum, exp = np.matmul, np.multiply, np.add, np.maximum, np.exp
+
+    def f_row(Fk):
+        sub(Fk, mean, out=z)
+        div(z, scale, out=z)
+        matmul(sv, z, out=g)
+        if kernel == "rbf":
+            mul(g, 2.0, out=k)                       # d2 = |s|^2 - 2 s.z + |z|^2, as LSSVR evaluates it
+            sub(sv_sq, k, out=k)
+            add(k, float(dot(z, z)), out=k)
+            maximum(k, 0.0, out=k)
+            mul(k, neg_half_over_s2, out=k)
+            exp(k, out=k)
+            kk = k
+        elif kernel == "linear":
+            kk = g
+        else:
+            kk = (g + coef0) ** degree
+        v = y_mean + y_scale * (float(dot(kk, alpha)) + b)
+        return float(min(max(v, lo), hi)) if clip is not None else float(v)
+    return f_row
+
+
+class _Stream:
+    """Streaming features + evaluation of a fitted model with a committed and a pending state.
+
+    The feature recursions are `FeatureBuilder.step`'s (same float operations, so the same bits); `peek` writes
+    the features and the successor state into preallocated pending buffers, `commit` swaps them in. The state
+    format of `get_state`/`set_state` is `FeatureBuilder.get_state`'s.
+    """
+
+    def __init__(self, model):
+        fb = model.features_
+        self.f_row = model._f_row
+        self.n_extra = int(fb.n_extra_)
+        self.scheme = fb.derivative
+        self.dt, self.a, self.c = float(fb.dt_), float(fb.filter_pole_), 1.0 - float(fb.filter_pole_)
+        self.lags = int(fb.lags)
+        self.extra_dot = bool(fb.extra_derivative) and fb.derivative != "none"
+        self.F = np.zeros(fb.n_features_)
+        pos = 1 if fb.derivative == "none" else 2
+        self.banks = []       # [name, r, -r, stop-output view of F, committed play vector, pending play vector]
+        for name, bank in fb.banks_.items():
+            r = bank.thresholds_
+            n = r.shape[0]
+            self.banks.append([name, r, -r, self.F[pos:pos + n], np.zeros_like(r), np.zeros_like(r)])
+            pos += n
+        self.lag_pos = pos
+        self.extra_pos = pos + self.lags
+        self.reset()
+
+    def reset(self):
+        self.started = False
+        for b in self.banks:
+            b[4][...] = 0.0
+        self.pending = None
+
+    def _derivative(self, state, x_k):
+        d = (x_k - state[0]) / self.dt
+        if self.scheme == "filtered":
+            d = self.a * state[1] + self.c * d
+            return d, [x_k, d]
+        return d, [x_k, state[1]]
+
+    def peek(self, x_k, extra_k):
+        F = self.F
+        if self.started:
+            dx, lagbuf, dex = self.dx, self.lagbuf, self.dex
+        else:
+            dx, lagbuf = [x_k, 0.0], [x_k] * self.lags
+            dex = [[float(e), 0.0] for e in extra_k] if self.n_extra else []
+        F[0] = x_k
+        xdot, dx_next = 0.0, dx
+        if self.scheme != "none":
+            xdot, dx_next = self._derivative(dx, x_k)
+            F[1] = xdot
+        for name, r, neg_r, s_view, p, p_next in self.banks:
+            play_stop_step(x_k if name == "x" else xdot, r, neg_r, p, p_next, s_view)
+        lag_next = lagbuf
+        if self.lags:
+            F[self.lag_pos:self.extra_pos] = lagbuf
+            lag_next = [x_k] + lagbuf[:-1]
+        dex_next = dex
+        if self.n_extra:
+            pos = self.extra_pos
+            F[pos:pos + self.n_extra] = extra_k
+            pos += self.n_extra
+            if self.extra_dot:
+                dex_next = []
+                for j in range(self.n_extra):
+                    d, st = self._derivative(dex[j], float(extra_k[j]))
+                    F[pos] = d
+                    dex_next.append(st)
+                    pos += 1
+        self.pending = (dx_next, lag_next, dex_next)
+        return self.f_row(F)
+
+    def commit(self):
+        if self.pending is None:
+            raise RuntimeError("commit() without a preceding peek(): nothing to commit")
+        self.dx, self.lagbuf, self.dex = self.pending
+        for b in self.banks:
+            b[4], b[5] = b[5], b[4]
+        self.started = True
+        self.pending = None
+
+    def get_state(self):
+        if not self.started:
+            return {"started": False}
+        return {"started": True, "dx": list(self.dx), "lagbuf": list(self.lagbuf),
+                "dex": [list(s) for s in self.dex],
+                "play": {b[0]: b[4].copy() for b in self.banks}}
+
+    def set_state(self, state):
+        self.pending = None
+        if not state["started"]:
+            self.reset()
+            return
+        play = {}
+        for name, r, *_ in self.banks:
+            a = np.asarray(state["play"][name], dtype=float)
+            if a.shape != r.shape:
+                raise ValueError(f"state: play vector {name!r} must have shape {r.shape}, got {a.shape}")
+            play[name] = a
+        self.dx, self.lagbuf = list(state["dx"]), list(state["lagbuf"])
+        self.dex = [list(s) for s in state["dex"]]
+        for b in self.banks:
+            b[4][...] = play[b[0]]
+        self.started = True
