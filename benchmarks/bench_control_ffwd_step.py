@@ -3,7 +3,7 @@
 Rows:
 
 * ``InverseHysteresisModel.step`` alone;
-* ``FeedForwardController`` set x_des + get u + step (what a master does per macro step);
+* ``FeedForwardController`` set x_des + get u + step, and with ``step_deferred`` (what the master calls);
 * our master, Python path, plant FMU (sharghi2020 actuator, inner_loop = false) + the controller slave
   (``Master.run`` stats ``us_per_step``), and the same with a static-gain slave (the cost of the loop itself).
 
@@ -68,14 +68,16 @@ def time_model_step(model, xs, repeat):
     return best_of(repeat, one)
 
 
-def time_controller(model, xs, repeat):
+def time_controller(model, xs, repeat, deferred):
+    """set x_des + get u + step per sample, with the accessors the master uses (``bind``). ``deferred``: the
+    master's ``step_deferred`` (no output refresh after the step; the next set refreshes them)."""
     from lsffc_cosim.control.feedforward import FeedForwardController
 
     def one():
         c = FeedForwardController(model, name="ctrl")
         c.setup(0.0)
-        set_, get = c.bind(["x_des"], ["u"])   # the accessors the master uses
-        step = c.step
+        set_, get = c.bind(["x_des"], ["u"])
+        step = c.step_deferred if deferred else c.step
         t0 = time.perf_counter()
         t = 0.0
         for x in xs:
@@ -130,19 +132,21 @@ def main():
     warnings.simplefilter("ignore")
     plant = build_actuator_fmu("sharghi2020")
     print(f"steps {args.steps}, best of {args.repeat}, h = {H} s\n")
-    print("| model | model.step (us) | controller set+get+step (us) | master: plant FMU + controller (us/step) |")
-    print("|---|---:|---:|---:|")
+    print("| model | model.step (us) | controller set+get+step (us) | controller set+get+step_deferred (us) "
+          "| master: plant FMU + controller (us/step) |")
+    print("|---|---:|---:|---:|---:|")
     for kernel in ("linear", "rbf"):
         model = train(plant, kernel, args.operators, args.support)
         xs = xdes_of(model, args.steps).tolist()
         label = (f"linear, {args.operators} stop ops" if kernel == "linear" else
                  f"rbf, {args.operators} stop ops, {model.support_vectors_.shape[0]} SV")
         a = time_model_step(model, xs, args.repeat)
-        b = time_controller(model, xs, args.repeat)
+        b = time_controller(model, xs, args.repeat, deferred=False)
+        b2 = time_controller(model, xs, args.repeat, deferred=True)
         c = time_master(plant, lambda: FeedForwardController(model, name="ctrl"), np.asarray(xs), args.repeat)
-        print(f"| {label} | {a:.2f} | {b:.2f} | {c:.2f} |")
+        print(f"| {label} | {a:.2f} | {b:.2f} | {b2:.2f} | {c:.2f} |")
     g = time_master(plant, lambda: Gain("ctrl"), np.asarray(xs), args.repeat)
-    print(f"| static gain slave (loop cost) | - | - | {g:.2f} |")
+    print(f"| static gain slave (loop cost) | - | - | - | {g:.2f} |")
 
 
 if __name__ == "__main__":

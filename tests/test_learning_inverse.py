@@ -317,3 +317,23 @@ def test_streaming_state_format_is_the_feature_builders():
     assert _same_state(m.get_state(), b)
     m.set_state(b)
     assert m.step(x[50]) == m._f_row(fb.step(x[50]))
+
+
+def test_pickle_and_deepcopy_keep_the_streaming_state_and_do_not_share_buffers():
+    """Fitted models travel to process pools / Dask workers: a copy continues the stream bit for bit and has its
+    own evaluator (stepping the copy leaves the original untouched)."""
+    import copy
+    import pickle
+
+    _, x = record(n=400)
+    m = InverseHysteresisModel(n_operators=6, kernel="rbf", tune=False, solver="dual", gamma=20.0, lags=1)
+    m.fit(x, pi_valve(x, 6), DT)
+    xt = 0.9 * x
+    ref = m.predict(xt, DT)
+    m.reset()
+    for k in range(150):
+        m.step(xt[k])
+    for dup in (pickle.loads(pickle.dumps(m)), copy.deepcopy(m)):
+        assert dup._f_row is not m._f_row
+        assert np.array_equal([dup.step(xt[k]) for k in range(150, 400)], ref[150:])
+    assert np.array_equal([m.step(xt[k]) for k in range(150, 400)], ref[150:])

@@ -232,6 +232,26 @@ class InverseHysteresisModel:
         self._stream = _Stream(self)
         self.reset()
 
+    def __getstate__(self):
+        # the streaming evaluator holds closures and scratch buffers: rebuilt on unpickling/copying (process
+        # pools, Dask workers, deepcopy), with the committed streaming state carried over
+        d = self.__dict__.copy()
+        stream = d.pop("_stream", None)
+        d.pop("_f_row", None)
+        if stream is not None:
+            d["_stream_state"] = stream.get_state()
+        return d
+
+    def __setstate__(self, d):
+        d = dict(d)
+        state = d.pop("_stream_state", None)
+        self.__dict__.update(d)
+        if state is not None:
+            warned = self._range_warned
+            self._post_fit()
+            self._range_warned = warned
+            self._stream.set_state(state)
+
     # ------------------------------------------------------------------ public fitted pieces
     def _check_fitted(self):
         if not hasattr(self, "regressor_"):
