@@ -3,7 +3,6 @@ import numpy as np
 import pytest
 
 from lsffc_cosim.control.feedforward import FeedForwardController, check_model_file
-from lsffc_cosim.cosim.slave import Slave
 from lsffc_cosim.errors import InputError
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
@@ -145,14 +144,15 @@ def test_bad_model_files_are_refused_with_their_name(tmp_path, linear_model):
 
 
 def test_master_accessors_and_deferred_steps_stream_bit_for_bit(linear_model):
-    """What the master does per macro step: `bind` accessors (the base class's fast ones: the controller does not
-    override get/set), set, get, `step_deferred` (no post-step refresh); state taken between steps replays."""
+    """What the master does per macro step: `bind` accessors, set, get, `step_deferred` (no post-step refresh);
+    a state taken between steps replays."""
     x, _ = _record(800, seed=6)
     ref = linear_model.predict(x, DT)
     ctrl = FeedForwardController(linear_model)
-    assert type(ctrl).get is Slave.get and type(ctrl).set is Slave.set
     ctrl.setup(0.0)
     set_x, get_u = ctrl.bind(["x_des"], ["u"])
+    with pytest.raises(InputError, match="u"):
+        ctrl.bind(["u"], ["u"])
     got = []
     for k, xk in enumerate(x):
         set_x([xk])
@@ -196,8 +196,11 @@ def test_non_finite_input_is_refused_without_touching_the_memory(linear_model):
     got = []
     for k, xk in enumerate(x):
         if k == 50:
+            ctrl.set(["x_des"], [float("nan")])
             with pytest.raises(InputError, match="x_des"):
-                ctrl.set(["x_des"], [float("nan")])
+                ctrl.get(["u"])
+            with pytest.raises(InputError, match="x_des"):
+                ctrl.step(k * DT, DT)
         ctrl.set(["x_des"], [xk])
         got.append(ctrl.get(["u"])[0])
         ctrl.step(k * DT, DT)

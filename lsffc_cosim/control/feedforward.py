@@ -86,8 +86,8 @@ class FeedForwardController(Slave):
             model = None
         self._given = model
         self._model = None
-        # True while the outputs do not hold the model's (non-committing) `peek` for the current input, e.g.
-        # after a state restore; `_do_step` then peeks before it commits
+        # True while the outputs do not hold the model's (non-committing) `peek` for the current input and
+        # memory; `get` and `_do_step` then peek first
         self._dirty = True
         self.on_warning: Callable[[str], None] | None = None
         super().__init__(name, parameters)
@@ -127,10 +127,32 @@ class FeedForwardController(Slave):
         self._dirty = True
 
     def _outputs(self) -> None:
-        # after every input change (and setup/step): the prediction for the current input from the committed
-        # memory (`peek`), so `get` is the base class's and `bind` gives the master its fast accessors
-        if self._model is not None:
+        # lazily: the prediction (a non-committing `peek`) is made on the first `get` after the input or the
+        # memory changed, so a `step` not followed by a `get` costs no prediction
+        self._dirty = True
+
+    def get(self, names):
+        if self._dirty and self._model is not None and hasattr(self, "time"):
             self._compute()
+        return super().get(names)
+
+    def bind(self, inputs, outputs):
+        """Fast accessors as `Slave.bind` gives them, with the lazy prediction of `get`."""
+        slow_set, slow_get = super().bind(inputs, outputs)     # validates the names
+        inputs, outputs = tuple(inputs), tuple(outputs)
+        values = self.values
+        if inputs == ("x_des",):
+            def set_inputs(vals):
+                values["x_des"] = vals[0]
+                self._dirty = True
+        else:
+            set_inputs = slow_set
+
+        def get_outputs():
+            if self._dirty and self._model is not None and hasattr(self, "time"):
+                self._compute()
+            return [values[n] for n in outputs]
+        return set_inputs, get_outputs
 
     def _compute(self) -> None:
         x = float(self.values["x_des"])
@@ -166,7 +188,7 @@ class FeedForwardController(Slave):
             self._warn(f"communication step {h:g} s differs from the model's sample time {dt:g} s; the features "
                        f"(derivative, stop-operator memory) are those of one training sample per step")
         self._model.commit()         # the sample peeked for this input joins the memory
-        self._dirty = True           # the outputs now belong to the previous memory until the next `_outputs`
+        self._dirty = True           # the outputs belong to the previous memory until the next `get`
 
     def _get_internal(self):
         m = self._model
