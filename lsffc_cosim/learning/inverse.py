@@ -20,6 +20,11 @@ CasADi, without reading this code):
 4. Output: v = ``y_mean_`` + ``y_scale_`` * f, then clamped to ``output_clip_`` = [lo, hi] (the training range of
    v, widened by ``clip_margin`` of its span) when ``clip_output``; ``output_clip_`` is None otherwise.
 
+Streaming: ``reset()``, then per sample ``step(x_k)`` = ``peek(x_k)`` (the prediction from the committed memory,
+no state change; repeatable, e.g. by a master probing inputs) + ``commit()``. ``get_state``/``set_state`` hold the
+committed memory only (`FeatureBuilder.get_state`'s format). Batch ``predict(exact=True)`` and streaming share
+the row evaluator (fitted arrays as they are, preallocated buffers), so they agree bit for bit.
+
 Training ranges: ``x_range_``, ``v_range_``, ``extra_range_`` ((m, 2)). Predicting or stepping with x (or extra)
 outside them warns once per model (`OutOfRangeWarning`).
 
@@ -544,7 +549,7 @@ class _Stream:
         self.f_row = model._f_row
         self.n_extra = int(fb.n_extra_)
         self.scheme = fb.derivative
-        self.dt, self.a, self.c = float(fb.dt_), float(fb.filter_pole_), 1.0 - float(fb.filter_pole_)
+        self.deriv_step = fb._deriv().step
         self.lags = int(fb.lags)
         self.extra_dot = bool(fb.extra_derivative) and fb.derivative != "none"
         self.F = np.zeros(fb.n_features_)
@@ -566,11 +571,9 @@ class _Stream:
         self.pending = None
 
     def _derivative(self, state, x_k):
-        d = (x_k - state[0]) / self.dt
-        if self.scheme == "filtered":
-            d = self.a * state[1] + self.c * d
-            return d, [x_k, d]
-        return d, [x_k, state[1]]
+        """(derivative, successor state) by `features._Derivative.step` on a copy (the committed state stays)."""
+        nxt = list(state)
+        return self.deriv_step(nxt, x_k), nxt
 
     def peek(self, x_k, extra_k):
         F = self.F
