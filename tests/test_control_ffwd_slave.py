@@ -205,3 +205,21 @@ def test_non_finite_input_is_refused_without_touching_the_memory(linear_model):
         got.append(ctrl.get(["u"])[0])
         ctrl.step(k * DT, DT)
     assert np.array_equal(got, ref)
+
+
+def test_controllers_sharing_one_model_object_keep_their_own_memory(linear_model):
+    xa, _ = _record(300, seed=10)
+    xb, _ = _record(300, seed=11, amp=0.008)
+    a, b = FeedForwardController(linear_model), FeedForwardController(linear_model)
+    a.setup(0.0)
+    b.setup(0.0)
+    ya, yb = [], []
+    for k in range(300):                  # interleaved, as one master stepping both
+        a.set(["x_des"], [xa[k]])
+        b.set(["x_des"], [xb[k]])
+        ya.append(a.get(["u"])[0])
+        yb.append(b.get(["u"])[0])
+        a.step(k * DT, DT)
+        b.step(k * DT, DT)
+    assert np.array_equal(ya, linear_model.predict(xa, DT))
+    assert np.array_equal(yb, linear_model.predict(xb, DT))

@@ -21,6 +21,7 @@ to the FMI logger).
 """
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import os
@@ -103,7 +104,9 @@ class FeedForwardController(Slave):
         if self._given is None:
             raise InputError(f"{self.name}: no model: set parameter 'model' to a model file (lsffc-cosim train)")
         check_model(self._given, self.name)
-        return self._given
+        # a private streaming memory (the fitted arrays stay shared): controllers built from one model object
+        # run side by side without committing into each other's memory
+        return copy.copy(self._given)
 
     @property
     def model(self):
