@@ -127,6 +127,11 @@ def solve_bordered(H: np.ndarray, Y: np.ndarray, overwrite: bool = False):
     return alpha, b, factor
 
 
+def norm1_sym(H: np.ndarray) -> float:
+    """1-norm of a symmetric matrix (max column sum; no |H| copy when H >= 0), for LAPACK condition estimates."""
+    return float(H.sum(axis=0).max()) if H.min() >= 0.0 else float(np.abs(H).sum(axis=0).max())
+
+
 def ridge_with_bias(G: np.ndarray, s: np.ndarray, n: int, FtY: np.ndarray, ysum: np.ndarray, gamma: float,
                     return_rcond: bool = False):
     """Primal ridge with unregularised bias from accumulated moments.
@@ -138,7 +143,7 @@ def ridge_with_bias(G: np.ndarray, s: np.ndarray, n: int, FtY: np.ndarray, ysum:
     Gc = G - np.outer(s, s) / n
     Gc[np.diag_indices_from(Gc)] += 1.0 / gamma
     rhs = FtY - np.outer(s, ysum) / n
-    anorm = float(np.abs(Gc).sum(axis=0).max()) if return_rcond else 0.0
+    anorm = norm1_sym(Gc) if return_rcond else 0.0
     try:
         c = sla.cho_factor(Gc, lower=True, check_finite=False)
         w = sla.cho_solve(c, rhs, check_finite=False)
@@ -352,7 +357,7 @@ class LSSVR(RegressorMixin, BaseEstimator):
         elif self.solver_ == "dual":
             H = kernel_matrix(Z, Z, **self._kernel_params())
             H[np.diag_indices_from(H)] += 1.0 / gamma
-            anorm = float(H.sum(axis=0).max()) if H.min() >= 0.0 else float(np.abs(H).sum(axis=0).max())
+            anorm = norm1_sym(H)
             alpha, b, factor = solve_bordered(H, Ys, overwrite=True)
             rcond = 0.0 if factor[0] != "chol" else float(sla.lapack.dpocon(factor[1][0], anorm, uplo="U")[0])
             _warn_conditioning("dual solve", rcond, self)

@@ -55,7 +55,7 @@ except ImportError:
 from ..progress import Progress
 from .csa import csa
 from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
-from .lssvr import _NYS_CUT, RCOND_MIN, LSSVR, blas_single_thread, select_prototypes
+from .lssvr import _NYS_CUT, RCOND_MIN, LSSVR, blas_single_thread, norm1_sym, select_prototypes
 
 COSTS = ("loo", "cv", "gcv")
 METHODS = ("csa+simplex", "grid")
@@ -86,7 +86,7 @@ def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None,
     H = K if overwrite else K.copy()
     H.flat[::N + 1] += 1.0 / gamma
     # 1-norm of the symmetric H (column sums; abs only if some entry is negative) for the condition estimate
-    anorm = float(H.sum(axis=0).max()) if H.min() >= 0.0 else float(np.abs(H).sum(axis=0).max())
+    anorm = norm1_sym(H)
     if not math.isfinite(anorm):
         return math.inf
     # H is symmetric and C-ordered: H.T is the F-ordered view LAPACK factorises and inverts in place
