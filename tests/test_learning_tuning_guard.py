@@ -9,7 +9,7 @@ import pytest
 from lsffc_cosim import LSSVR, tune
 from lsffc_cosim.learning.kernels import kernel_matrix
 from lsffc_cosim.learning.lssvr import NYS_MIN_TRACE, RCOND_MIN, ConditioningWarning
-from lsffc_cosim.learning.tuning import BOX, PrimalCost, dual_cost
+from lsffc_cosim.learning.tuning import BOX, PRIMAL_BOX, PrimalCost, dual_cost
 
 
 def near_linear(n=40, seed=0, noise=1e-3):
@@ -32,12 +32,21 @@ def test_search_stays_in_box(kernel):
     # unbounded, Nelder-Mead walked this problem to ln gamma ~ 26..50 (checked against the previous code)
     X, y = near_linear()
     for seed in range(3):
-        est, h = tune(LSSVR(kernel=kernel), X, y, cost="loo", random_state=seed)
+        est, h = tune(LSSVR(kernel=kernel, solver="dual"), X, y, cost="loo", random_state=seed)
         assert in_box(h["history"])
         assert any(s == "simplex" for s in (e["stage"] for e in h["history"]))
         assert abs(math.log(est.gamma)) <= BOX * (1 + 1e-12)
         assert h["best_cost"] == min(e["cost"] for e in h["history"])
         assert math.isfinite(h["best_cost"])
+
+
+def test_primal_search_has_the_wide_box():
+    # the linear-kernel primal costs are exact for any gamma: the simplex may go past e^15, not past e^50
+    X, y = near_linear(noise=1e-6)
+    est, h = tune(LSSVR(kernel="linear"), X, y, cost="loo", random_state=0)
+    assert h["solver"] == "primal"
+    assert in_box(h["history"], PRIMAL_BOX) and not in_box(h["history"], BOX)
+    assert all(abs(math.log(e["gamma"])) <= BOX for e in h["history"] if e["stage"] == "csa")
 
 
 def test_custom_box_and_grid_stay_inside():

@@ -20,11 +20,14 @@ maxiter 15, maxfev 25, xatol = fatol = 1e-6); the refined point is kept only if 
 ``"grid"``: a 7x7 grid over log gamma in [-5, 15] x log sigma2 in [-5, 10] (7 points over log gamma for 1-D),
 then a second 7x7 grid zoomed (spacing / 3) around the best point (LS-SVMlab's gridsearch does two grids).
 
-Search box: every evaluated point satisfies |ln gamma|, |ln p2| <= ``BOX`` = 15 (CSA's bound, ``csa_options
-["redraw"][1]`` if given). CSA keeps its probes inside by redrawing; the Nelder-Mead stage runs scipy's bounded
-Nelder-Mead (``bounds=``: every trial point is clipped to the box) from an initial simplex whose offsets point
-inwards at the box edge; the zoomed grid is shifted inside the box. Unbounded, the simplex used to walk to
-gamma ~ 1e13, sigma2 ~ 1e8-1e11, where the kernel solve is near-singular and the cost meaningless.
+Search box: for kernel solvers (dual, Nystrom) every evaluated point satisfies |ln gamma|, |ln p2| <= ``BOX``
+= 15 (CSA's bound, ``csa_options["redraw"][1]`` if given). CSA keeps its probes inside by redrawing; the
+Nelder-Mead stage runs scipy's bounded Nelder-Mead (``bounds=``: every trial point is clipped to the box) from
+an initial simplex whose offsets point inwards at the box edge; the zoomed grid is shifted inside the box.
+Unbounded, the simplex used to walk to gamma ~ 1e13, sigma2 ~ 1e8-1e11, where the kernel solve is near-singular
+and the cost meaningless. The primal (linear-kernel) search has the box |ln gamma| <= ``PRIMAL_BOX`` = 50: its
+costs are exact for any gamma, and nearly unregularised linear models are legitimate (the numerical study's
+lagged linear inverse needs gamma > e^15; capping it at e^15 raised its Model 3 error from 0.05 % to 0.5 %).
 
 Conditioning guard: a candidate whose system is numerically unreliable costs ``+inf`` (the search moves
 away): dual -- H = K + I/gamma not positive definite (Cholesky fails) or its reciprocal 1-norm condition
@@ -61,6 +64,8 @@ COSTS = ("loo", "cv", "gcv")
 METHODS = ("csa+simplex", "grid")
 #: search box of the log parameters: |ln gamma|, |ln p2| <= BOX (LS-SVMlab's CSA bound, ``csa`` redraw[1])
 BOX = 15.0
+#: box of ln gamma for the primal (linear-kernel) costs, which stay exact for any gamma
+PRIMAL_BOX = 50.0
 
 
 def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> list[np.ndarray]:
@@ -282,7 +287,9 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
         copt.get("fe_max", 40) / copt.get("ft_steps", 20) / copt.get("n_particles", 5))))
     bar = Progress(98 if method == "grid" else n_csa + 25, f"tune ({cost}, N={N})", enabled=verbose)
 
-    box = float(copt.get("redraw", (10.0, BOX))[1]) if method == "csa+simplex" else BOX
+    box = BOX if method == "grid" else float(copt.get("redraw", (10.0, BOX))[1])
+    if solver == "primal":
+        box = PRIMAL_BOX
 
     def objective(logp, stage):
         logp = np.clip(np.asarray(logp, dtype=float), -box, box)
