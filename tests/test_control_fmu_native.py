@@ -1,5 +1,4 @@
 """Native C controller FMUs (CasADi -> C -> lsffc_cosim.fmi wrapper): fmpy, a plain C host and libcosim."""
-import os
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from lsffc_cosim.cosim.fmu_slave import FMUSlave
 from lsffc_cosim.fmi.chost import run_fmu
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
+from lsffc_cosim.fmi.libcosim_host import run_in_libcosim
 
 DT = 1e-3
 N_STEPS = 10000
@@ -144,33 +144,12 @@ def test_native_fmu_serialized_state_replays_in_a_new_instance(models, tmp_path)
 
 
 def test_native_fmu_runs_in_libcosim(models, tmp_path):
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    from libcosimpy._internal import get_last_error_message
-
     model = models["linear"]
     fmu = build_feedforward_native_fmu(model, tmp_path / "ffwd.fmu", fmi=2)
     x = _x(400, 0.009, 4)
-    log_output_level(CosimLogLevel.ERROR)
-    exe = CosimExecution.from_step_size(step_size=int(round(DT * 1e9)))
-    slave = CosimLocalSlave(fmu_path=os.path.abspath(fmu), instance_name="ffwd")
-    assert slave.ptr(), get_last_error_message()
-    i = exe.add_local_slave(local_slave=slave)
-    vr = {v.name.decode(): v.reference for v in exe.slave_variables(i)}
-    manip = CosimManipulator.create_override()
-    exe.add_manipulator(manipulator=manip)
-    last = CosimObserver.create_last_value()
-    exe.add_observer(observer=last)
-    got = []
-    for xk in x:
-        manip.slave_real_values(i, [vr["x_des"]], [float(xk)])
-        exe.step(1)
-        got.append(last.last_real_values(i, [vr["u"]])[0])
+    got = run_in_libcosim({"ffwd": fmu}, DT, x.size, ["ffwd.u"], inputs={"ffwd.x_des": x})["ffwd.u"]
     ref = _reference(model, x, "step-first")
-    assert np.max(np.abs(np.array(got) - ref[:, 0])) <= 1e-9
+    assert np.max(np.abs(got - ref[:, 0])) <= 1e-9
 
 
 @pytest.mark.parametrize("fmi", [2, 3])

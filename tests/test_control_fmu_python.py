@@ -13,6 +13,7 @@ from lsffc_cosim.control.pidf import PIDF
 from lsffc_cosim.cosim.fmu_slave import FMUSlave
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
+from lsffc_cosim.fmi.libcosim_host import run_in_libcosim
 
 DT = 1e-3
 N_STEPS = 10000
@@ -204,31 +205,10 @@ def test_out_of_range_input_logs_an_fmi_warning_and_clamp_holds_it(models, tmp_p
 
 
 def test_python_fmu_runs_in_libcosim(models, tmp_path):
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    from libcosimpy._internal import get_last_error_message
-
     model, path = models["linear"]
     fmu = build_feedforward_fmu(path, tmp_path / "ffwd.fmu", fmi=2)
     x = _x(300, 0.009, 3)
-    log_output_level(CosimLogLevel.ERROR)
-    exe = CosimExecution.from_step_size(step_size=int(round(DT * 1e9)))
-    slave = CosimLocalSlave(fmu_path=os.path.abspath(fmu), instance_name="ffwd")
-    assert slave.ptr(), get_last_error_message()
-    i = exe.add_local_slave(local_slave=slave)
-    vr = {v.name.decode(): v.reference for v in exe.slave_variables(i)}
-    manip = CosimManipulator.create_override()
-    exe.add_manipulator(manipulator=manip)
-    last = CosimObserver.create_last_value()
-    exe.add_observer(observer=last)
-    got = []
-    for k in range(x.size):
-        manip.slave_real_values(i, [vr["x_des"]], [float(x[k])])
-        exe.step(1)
-        got.append(last.last_real_values(i, [vr["u"]])[0])
+    got = run_in_libcosim({"ffwd": fmu}, DT, x.size, ["ffwd.u"], inputs={"ffwd.x_des": x})["ffwd.u"]
     # libcosim reads the outputs after each doStep with the input still held: compare in that order
     c = FeedForwardController(model)
     c.setup(0.0)
@@ -237,7 +217,7 @@ def test_python_fmu_runs_in_libcosim(models, tmp_path):
         c.set(["x_des"], [xk])
         c.step(k * DT, DT)
         ref.append(c.get(["u"])[0])
-    assert np.max(np.abs(np.array(got) - ref)) <= 1e-9
+    assert np.max(np.abs(got - np.array(ref))) <= 1e-9
 
 
 @pytest.mark.parametrize("fmi", [2, 3])

@@ -11,6 +11,7 @@ from lsffc_cosim.cosim.master import Master
 from lsffc_cosim.cosim.results import read_results_csv
 from lsffc_cosim.cosim.testfmu import build_dlti_fmu
 from lsffc_cosim.errors import InputError, RunError
+from lsffc_cosim.fmi.libcosim_host import run_in_libcosim
 
 H = 1e-3
 W = 2 * math.pi * 5 * H
@@ -63,31 +64,10 @@ def test_native_and_fmu_components_are_interchangeable(fmus):
 
 def test_jacobi_equals_libcosim(fmus):
     pytest.importorskip("libcosimpy")
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
     n = 300
     ours = Master(fmu_slaves(fmus), CONN, H, algorithm="jacobi").run(n * H, record=["plant.y0", "ctrl.y0", "osc.y0"])
-    log_output_level(CosimLogLevel.ERROR)
-    exe = CosimExecution.from_step_size(step_size=int(round(H * 1e9)))
-    idx, vr = {}, {}
-    for c, p in fmus.items():
-        s = CosimLocalSlave(fmu_path=str(p), instance_name=c)
-        assert s.ptr(), c
-        idx[c] = exe.add_local_slave(local_slave=s)
-        vr[c] = {v.name.decode(): v.reference for v in exe.slave_variables(idx[c])}
-    for a, b in CONN:
-        (sc, sv), (dc, dv) = a.split("."), b.split(".")
-        assert exe.connect_real_variables(idx[sc], vr[sc][sv], idx[dc], vr[dc][dv]) in (0, True)
-    last = CosimObserver.create_last_value()
-    exe.add_observer(observer=last)
-    theirs = []
-    for _ in range(n):
-        exe.step(1)
-        theirs.append([last.last_real_values(idx[c], [vr[c]["y0"]])[0] for c in ("plant", "ctrl", "osc")])
-    theirs = np.array(theirs)  # values after step k = ours at t_{k+1}
+    out = run_in_libcosim(fmus, H, n, ["plant.y0", "ctrl.y0", "osc.y0"], connections=CONN)
+    theirs = np.column_stack([out[v] for v in ("plant.y0", "ctrl.y0", "osc.y0")])  # after step k = ours at t_{k+1}
     for j, name in enumerate(["plant.y0", "ctrl.y0", "osc.y0"]):
         assert np.max(np.abs(theirs[:, j] - ours[name][1:])) <= 1e-12, name
     assert np.ptp(theirs[:, 0]) > 0.01

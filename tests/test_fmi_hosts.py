@@ -1,6 +1,5 @@
 """The actuator FMU in other hosts: libcosim (libcosimpy) gives the same numbers as fmpy and the C host, and
 `fmpy compile` rebuilds the binary from the shipped sources."""
-import os
 import shutil
 import zipfile
 
@@ -11,6 +10,7 @@ from fmpy.validation import validate_fmu
 
 from lsffc_cosim.fmi.chost import run_fmu
 from lsffc_cosim.plant.build import build_actuator_fmu
+from lsffc_cosim.fmi.libcosim_host import run_in_libcosim
 
 N, H = 200, 1e-3
 
@@ -24,32 +24,11 @@ def fmpy_run(path):
 
 def test_libcosim_matches_fmpy():
     pytest.importorskip("libcosimpy")
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    from libcosimpy._internal import get_last_error_message
-
     path = build_actuator_fmu("benchmark2020")
-    log_output_level(CosimLogLevel.ERROR)
-    exe = CosimExecution.from_step_size(step_size=int(H * 1e9))
-    slave = CosimLocalSlave(fmu_path=os.path.abspath(path), instance_name="plant")
-    assert slave.ptr(), get_last_error_message()
-    i = exe.add_local_slave(local_slave=slave)
-    vr = {v.name.decode(): v.reference for v in exe.slave_variables(i)}
-    manip = CosimManipulator.create_override()
-    exe.add_manipulator(manipulator=manip)
-    manip.slave_real_values(i, [vr["x_ref"]], [0.005])
-    last = CosimObserver.create_last_value()
-    exe.add_observer(observer=last)
-    x = []
-    for _ in range(N):
-        exe.step()
-        x.append(last.last_real_values(i, [vr["x"]])[0])
+    x = run_in_libcosim({"plant": path}, H, N, ["plant.x"], inputs={"plant.x_ref": 0.005})["plant.x"]
     x_fmpy, _ = fmpy_run(path)
     # fmpy's first row is t = 0; libcosim's values are after each step
-    assert np.max(np.abs(np.array(x) - x_fmpy[1:N + 1])) < 1e-12 * np.max(np.abs(x_fmpy))
+    assert np.max(np.abs(x - x_fmpy[1:N + 1])) < 1e-12 * np.max(np.abs(x_fmpy))
 
 
 def test_c_host_matches_fmpy():
@@ -80,3 +59,12 @@ def test_fmpy_compile_rebuilds_from_sources(tmp_path, fmi):
               start_values={"inner_loop": False, "u_valve": 1e-3})
     a, b = simulate_fmu(str(rebuilt), **kw)["x"], simulate_fmu(str(src), **kw)["x"]
     assert np.max(np.abs(a)) > 0 and np.allclose(a, b, rtol=1e-12, atol=0)
+
+
+def test_libcosim_refuses_fmi3_with_an_error_not_a_crash():
+    pytest.importorskip("libcosimpy")
+    from lsffc_cosim.errors import InputError
+
+    path = build_actuator_fmu("benchmark2020", fmi=3)
+    with pytest.raises(InputError, match="libcosim cannot load"):
+        run_in_libcosim({"plant": path}, H, 1, ["plant.x"])
