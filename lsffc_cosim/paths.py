@@ -18,3 +18,19 @@ def cache_dir() -> Path:
     path = Path(os.environ.get("LSFFC_COSIM_CACHE", Path.home() / ".cache" / "lsffc-cosim"))
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def source_digest(*parts: str) -> str:
+    """SHA-256 (hex, 16 chars) of the project's own source files under ``parts`` (paths relative to the repo root,
+    e.g. ``"lsffc_cosim/learning"``, ``"fmu"``): part of every cache key whose value depends on our code, so a
+    cached artefact never outlives the code that made it."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for part in parts:
+        base = ROOT / part
+        files = [base] if base.is_file() else sorted(p for p in base.rglob("*") if p.suffix in {".py", ".c", ".h"})
+        for f in files:
+            h.update(str(f.relative_to(ROOT)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..cosim.slave import Slave
 from ..errors import InputError
-from ..paths import cache_dir
+from ..paths import cache_dir, source_digest
 from .excitation import band_limited_noise, chirp
 from .physical import convert_array
 
@@ -85,7 +85,9 @@ def train_feedforward(excitation: str = "bln", rms: float = 3e-3, band=(0.1, 20.
     params = {**DEFAULT_MODEL, **(model_params or {})}
     key = {"excitation": excitation, "rms": rms, "band": list(band), "duration": duration, "fs": fs,
            "seed": seed, "prefilter_hz": prefilter_hz, "params": params, "perturbation": perturbation,
-           "version": 1}
+           "version": 1,
+           "code": source_digest("lsffc_cosim/learning", "lsffc_cosim/hybrid", "lsffc_cosim/plant",
+                                 "lsffc_cosim/fmi", "lsffc_cosim/cosim", "fmu")}
     digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
     path = cache_dir() / "hybrid" / f"feedforward-{digest}.json"
     if cache and plant is None and path.is_file():
