@@ -6,14 +6,10 @@ from lsffc_cosim.control.feedforward import FeedForwardController, check_model_f
 from lsffc_cosim.errors import InputError
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
-
-DT = 1e-3
-
+from ffwd_signals import DT, controller_outputs, excitation
 
 def _record(n, amp=0.01, seed=0):
-    t = np.arange(n) * DT
-    rng = np.random.default_rng(seed)
-    x = amp * np.sin(2 * np.pi * 1.7 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.23 * t)) + 1e-4 * rng.standard_normal(n)
+    x = excitation(n, amp, seed, f=1.7, f_mod=0.23)
     v = 40.0 * x + 0.05 * np.gradient(x, DT) + 25.0 * stop_operator(x, 0.002)
     return x, v
 
@@ -29,18 +25,8 @@ def model_file(linear_model, tmp_path_factory):
     return linear_model.save(tmp_path_factory.mktemp("ffwd") / "model.npz")
 
 
-def _run(ctrl, x, order="set-get-step"):
-    ctrl.setup(0.0)
-    out = []
-    for k, xk in enumerate(x):
-        ctrl.set(["x_des"], [xk])
-        if order == "set-get-step":
-            out.append(ctrl.get(["u", "x_des_out_of_range"]))
-            ctrl.step(k * DT, DT)
-        else:
-            ctrl.step(k * DT, DT)
-            out.append(ctrl.get(["u", "x_des_out_of_range"]))
-    return np.array(out)
+def _run(ctrl, x):
+    return controller_outputs(ctrl, x)
 
 
 def test_streams_the_model_prediction_bit_for_bit(linear_model, model_file):

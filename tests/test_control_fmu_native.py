@@ -11,15 +11,10 @@ from lsffc_cosim.fmi.chost import run_fmu
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
 from lsffc_cosim.fmi.libcosim_host import run_in_libcosim
+from ffwd_signals import DT, controller_outputs, excitation
 
-DT = 1e-3
 N_STEPS = 10000
-
-
-def _x(n, amp, seed):
-    t = np.arange(n) * DT
-    rng = np.random.default_rng(seed)
-    return amp * np.sin(2 * np.pi * 1.3 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.19 * t)) + 1e-4 * rng.standard_normal(n)
+_x = excitation
 
 
 @pytest.fixture(scope="module")
@@ -35,18 +30,7 @@ def models():
 
 
 def _reference(model, x, order, **params):
-    c = FeedForwardController(model, parameters=params)
-    c.setup(0.0)
-    out = []
-    for k, xk in enumerate(x):
-        c.set(["x_des"], [xk])
-        if order == "get-first":
-            out.append(c.get(["u", "x_des_out_of_range"]))
-            c.step(k * DT, DT)
-        else:
-            c.step(k * DT, DT)
-            out.append(c.get(["u", "x_des_out_of_range"]))
-    return np.array(out)
+    return controller_outputs(FeedForwardController(model, parameters=params), x, order)
 
 
 @pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs

@@ -14,15 +14,10 @@ from lsffc_cosim.cosim.fmu_slave import FMUSlave
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
 from lsffc_cosim.fmi.libcosim_host import run_in_libcosim
+from ffwd_signals import DT, controller_outputs, excitation
 
-DT = 1e-3
 N_STEPS = 10000
-
-
-def _x(n, amp, seed):
-    t = np.arange(n) * DT
-    rng = np.random.default_rng(seed)
-    return amp * np.sin(2 * np.pi * 1.3 * t) * (0.6 + 0.4 * np.sin(2 * np.pi * 0.19 * t)) + 1e-4 * rng.standard_normal(n)
+_x = excitation
 
 
 @pytest.fixture(scope="module")
@@ -36,14 +31,7 @@ def models(tmp_path_factory):
 
 
 def _in_process(model, x, clamp=False):
-    c = FeedForwardController(model, parameters={"clamp": clamp})
-    c.setup(0.0)
-    out = []
-    for k, xk in enumerate(x):
-        c.set(["x_des"], [xk])
-        out.append(c.get(["u"])[0])
-        c.step(k * DT, DT)
-    return np.array(out)
+    return controller_outputs(FeedForwardController(model, parameters={"clamp": clamp}), x, names=("u",))[:, 0]
 
 
 def _run_slave(s, x, k_state=None):
@@ -210,14 +198,8 @@ def test_python_fmu_runs_in_libcosim(models, tmp_path):
     x = _x(300, 0.009, 3)
     got = run_in_libcosim({"ffwd": fmu}, DT, x.size, ["ffwd.u"], inputs={"ffwd.x_des": x})["ffwd.u"]
     # libcosim reads the outputs after each doStep with the input still held: compare in that order
-    c = FeedForwardController(model)
-    c.setup(0.0)
-    ref = []
-    for k, xk in enumerate(x):
-        c.set(["x_des"], [xk])
-        c.step(k * DT, DT)
-        ref.append(c.get(["u"])[0])
-    assert np.max(np.abs(got - np.array(ref))) <= 1e-9
+    ref = controller_outputs(FeedForwardController(model), x, "step-first", names=("u",))[:, 0]
+    assert np.max(np.abs(got - ref)) <= 1e-9
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
