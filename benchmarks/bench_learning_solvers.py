@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 import tracemalloc
@@ -99,6 +100,21 @@ def solver_tables(sizes, dense_max):
         table(rows, ["N", "d", "solver", "fit time [s]", "peak traced memory [MiB]", "test RMSE"], key=kernel)
 
 
+def factor_floor(n):
+    """Best-of-3 time of dpotrf + dtrtri on an SPD n x n matrix: the LAPACK work of one exact LOO evaluation."""
+    import scipy.linalg as sla
+    A = np.random.default_rng(0).standard_normal((n, n // 4))
+    S = A @ A.T + n * np.eye(n)
+    best = math.inf
+    for _ in range(3):
+        H = np.asfortranarray(S)
+        t0 = time.perf_counter()
+        c, _ = sla.lapack.dpotrf(H, lower=1, clean=1, overwrite_a=1)
+        sla.lapack.dtrtri(c, lower=1, overwrite_c=1)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def targets(quick):
     print("### Targets\n")
     print("| target | goal | measured |\n|---|---|---|")
@@ -131,8 +147,13 @@ def targets(quick):
     t0 = time.perf_counter()
     _, hist = tune(LSSVR(solver="dual"), X, y, cost="loo", random_state=0, verbose=True)
     t = time.perf_counter() - t0
-    rows.append([f"CSA + Nelder-Mead, closed-form LOO, dual RBF, N={n_tune}, {len(hist['history'])} evaluations",
-                 "<= 20 s (N=5k)", f"{t:.1f} s ({t / len(hist['history']):.2f} s per evaluation)"])
+    n_eval = len(hist['history'])
+    rows.append([f"CSA + Nelder-Mead, closed-form LOO, dual RBF, N={n_tune}, {n_eval} evaluations",
+                 "<= 20 s (N=5k)", f"{t:.1f} s ({t / n_eval:.2f} s per evaluation)"])
+    # what the exact cost cannot go below: every evaluation factorises and inverts one N x N triangle
+    floor = factor_floor(n_tune)
+    rows.append([f"  of which the floor: {n_eval} x (Cholesky + triangular inverse, N={n_tune})", "",
+                 f"{n_eval * floor:.1f} s ({floor:.2f} s each, {2 * n_tune ** 3 / 3 / floor / 1e9:.0f} GFLOP/s)"])
     print()
 
 

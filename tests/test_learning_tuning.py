@@ -194,3 +194,21 @@ def test_nystrom_costs_with_all_points_match_dual_costs():
     assert len(both) > 10
     for a, b in both:
         assert abs(a - b) <= 1e-7 * b
+
+
+@pytest.mark.parametrize("cost", ["loo", "gcv", "cv"])
+def test_upper_triangle_gram_gives_the_full_gram_cost(cost):
+    """The tuning loop's threaded upper-triangle Gram (garbage below the diagonal) costs what the full Gram
+    costs, and its column sums are the Gram's."""
+    from lsffc_cosim.learning.kernels import rbf_gram_upper, squared_distances
+    _, _, Z, ys = standardized(n=300, d=3)
+    K = kernel_matrix(Z, Z, sigma2=0.8)
+    work = np.full_like(K, np.nan)          # anything read below the diagonal would poison the cost
+    colsums = rbf_gram_upper(squared_distances(Z, Z), 0.8, work, threads=2)
+    iu = np.triu_indices_from(K)
+    np.testing.assert_allclose(work[iu], K[iu], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(colsums, K.sum(axis=0), rtol=1e-13)
+    folds = make_folds(300, 5, True, np.random.default_rng(0))
+    full = dual_cost(K, ys[:, None], 30.0, cost, folds)
+    tri = dual_cost(work, ys[:, None], 30.0, cost, folds, overwrite=True, abs_colsums=colsums)
+    assert math.isfinite(full) and tri == pytest.approx(full, rel=1e-12)

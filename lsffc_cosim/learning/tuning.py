@@ -57,7 +57,7 @@ except ImportError:
 
 from ..progress import Progress
 from .csa import csa
-from .kernels import kernel_from_sqdist, kernel_matrix, squared_distances
+from .kernels import kernel_matrix, rbf_gram_upper, squared_distances
 from .lssvr import _NYS_CUT, RCOND_MIN, LSSVR, blas_single_thread, norm1_sym, select_prototypes
 
 COSTS = ("loo", "cv", "gcv")
@@ -79,19 +79,24 @@ def make_folds(N: int, folds: int, blocked: bool, rng: np.random.Generator) -> l
 
 # ------------------------------------------------------------------------------------------- dual costs
 def dual_cost(K: np.ndarray, Y: np.ndarray, gamma: float, cost: str, folds=None, overwrite=False,
-              rcond_min: float = RCOND_MIN) -> float:
+              rcond_min: float = RCOND_MIN, abs_colsums=None) -> float:
     """MSE cost (mean over samples and outputs) of the dual LS-SVM with Gram K and targets Y (N, m).
 
     Conditioning guard: returns ``math.inf`` when H = K + I/gamma is numerically not positive definite (Cholesky
     fails) or its reciprocal 1-norm condition estimate (LAPACK dpocon) is below ``rcond_min`` -- there the
     closed-form costs lose every significant digit and would only mislead the search. ``overwrite=True``
-    factorises K in place (no N^2 copy; K is destroyed).
+    factorises K in place (no N^2 copy; K is destroyed). ``abs_colsums``: the column sums of |K|, if known
+    (`kernels.rbf_gram_upper` returns them); then only the upper triangle of K (C order) is read.
     """
     N = K.shape[0]
     H = K if overwrite else K.copy()
     H.flat[::N + 1] += 1.0 / gamma
-    # 1-norm of the symmetric H (column sums; abs only if some entry is negative) for the condition estimate
-    anorm = norm1_sym(H)
+    # 1-norm of the symmetric H (max absolute column sum) for the condition estimate
+    if abs_colsums is None:
+        anorm = norm1_sym(H)
+    else:
+        d = np.diagonal(H)
+        anorm = float(np.max(abs_colsums - np.abs(d - 1.0 / gamma) + np.abs(d)))
     if not math.isfinite(anorm):
         return math.inf
     # H is symmetric and C-ordered: H.T is the F-ordered view LAPACK factorises and inverts in place
@@ -259,16 +264,16 @@ def tune(estimator, X, y, cost="loo", folds=10, blocked=False, method="csa+simpl
     elif solver == "dual":
         # reused across evaluations: squared distances (RBF) or the linear Gram Z Z' (linear, poly)
         base = squared_distances(Z, Z) if est.kernel == "rbf" else Z @ Z.T
-
-        def gram(p2):
-            if est.kernel == "rbf":
-                return kernel_from_sqdist(base, p2)
-            return (base + p2) ** kp["degree"] if est.kernel == "poly" else base
+        work = np.empty_like(base) if est.kernel == "rbf" else None   # one N x N buffer for every RBF Gram
 
         def raw_cost(g, p2):
             if est.kernel == "linear":
                 return dual_cost(base, Ys, g, cost, fold_idx)
-            return dual_cost(gram(p2), Ys, g, cost, fold_idx, overwrite=True)   # a fresh Gram: in place
+            if est.kernel == "poly":
+                return dual_cost((base + p2) ** kp["degree"], Ys, g, cost, fold_idx, overwrite=True)
+            # a fresh Gram's upper triangle, factorised in place
+            colsums = rbf_gram_upper(base, p2, work)
+            return dual_cost(work, Ys, g, cost, fold_idx, overwrite=True, abs_colsums=colsums)
     else:
         M = min(N, est.n_components if est.n_components is not None else 1000)
         C = select_prototypes(Z, M, est.prototypes, rng=np.random.default_rng(est.random_state), **kp)
