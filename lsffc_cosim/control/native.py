@@ -25,12 +25,16 @@ Building blocks, each mirroring a numpy implementation of `lsffc_cosim.learning`
 """
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, RunError
+from ..paths import FMU_SRC_DIR
 
 
 # -- building blocks ----------------------------------------------------------------------------------------
@@ -87,13 +91,14 @@ def saturate(u, lo, hi):
 
 
 def kernel_expansion(z, support, coef, bias, kernel: str, sigma2: float | None = None, degree: int = 3,
-                     coef0: float = 1.0):
+                     coef0: float = 1.0, native_c: bool = True):
     """``f(z) = sum_i coef_i K(z, support_i) + bias`` with the kernels of `lsffc_cosim.learning.kernels`.
 
     ``"linear"`` (``K = a.b``) is evaluated in primal form ``w.z + b`` with ``w = support^T coef`` folded at build
     time (O(d) instead of O(n d)). ``"rbf"`` (``exp(-||a - b||^2 / (2 sigma2))``, distances as
     ``max(|s|^2 - 2 s.z + |z|^2, 0)`` like `InverseHysteresisModel`) and ``"poly"`` (``(a.b + coef0) ** degree``)
-    go through `kernel_sum_function`, so generated C loops over the support vectors instead of unrolling them.
+    are one call of `kernel_sum_native` (hand-written C, the fast path), or with ``native_c=False`` of the pure
+    CasADi `kernel_sum_function` (the reference the tests hold the C against).
     """
     support = np.atleast_2d(np.asarray(support, float))
     coef = np.asarray(coef, float).ravel()
@@ -104,7 +109,8 @@ def kernel_expansion(z, support, coef, bias, kernel: str, sigma2: float | None =
                          f"{z.numel()}")
     if kernel == "linear":
         return ca.dot(ca.DM(support.T @ coef), z) + float(bias)
-    return kernel_sum_function(support, coef, kernel, sigma2, degree, coef0)(z) + float(bias)
+    make = kernel_sum_native if native_c else kernel_sum_function
+    return make(support, coef, kernel, sigma2, degree, coef0)(z) + float(bias)
 
 
 def kernel_sum_function(support, coef, kernel: str, sigma2: float | None = None, degree: int = 3,
@@ -118,17 +124,87 @@ def kernel_sum_function(support, coef, kernel: str, sigma2: float | None = None,
     # g = support @ z written as (z^T support^T)^T: with the support vectors as the columns of a column-major
     # constant, the generated loop reads each support vector contiguously (the direct form strides by n)
     g = ca.mtimes(zm.T, ca.DM(support.T)).T
+    _check_kernel(kernel, sigma2)
     if kernel == "rbf":
-        if sigma2 is None or not float(sigma2) > 0:
-            raise InputError(f"kernel expansion: RBF sigma2 must be > 0, got {sigma2!r}")
         sq = np.einsum("ij,ij->i", support, support)
         d2 = fmax(ca.DM(sq) - 2.0 * g + ca.dot(zm, zm), 0.0)
         k = ca.exp(d2 * (-0.5 / float(sigma2)))
-    elif kernel == "poly":
-        k = (g + float(coef0)) ** int(degree)
     else:
-        raise InputError(f"kernel expansion: unknown kernel {kernel!r} (expected 'linear', 'rbf' or 'poly')")
+        k = (g + float(coef0)) ** int(degree)
     return ca.Function(name, [zm], [ca.dot(ca.DM(coef), k)], ["z"], ["f"], {"never_inline": True})
+
+
+def _check_kernel(kernel, sigma2):
+    if kernel not in ("rbf", "poly"):
+        raise InputError(f"kernel expansion: unknown kernel {kernel!r} (expected 'linear', 'rbf' or 'poly')")
+    if kernel == "rbf" and (sigma2 is None or not float(sigma2) > 0):
+        raise InputError(f"kernel expansion: RBF sigma2 must be > 0, got {sigma2!r}")
+
+
+#: the C template of `kernel_sum_native`
+KERNEL_SUM_C = FMU_SRC_DIR / "controller" / "kernel_sum.c"
+#: flags of the Python-side build of `kernel_sum_native` (those of the FMU build: same code, same bits)
+KERNEL_SUM_CFLAGS = ["-O2", "-std=c99"]
+
+
+def _c_doubles(values) -> str:
+    values = np.asarray(values, float).ravel()
+    if not np.all(np.isfinite(values)):
+        raise InputError("kernel expansion: the model holds non-finite numbers (support vectors or coefficients)")
+    return ", ".join(map(repr, values.tolist())) or "0.0"
+
+
+def kernel_sum_source(support, coef, kernel: str, sigma2: float | None = None, degree: int = 3,
+                      coef0: float = 1.0, name: str = "lsffc_kernel_sum") -> str:
+    """The C of `kernel_sum_native`: ``fmu/controller/kernel_sum.c`` with the model's numbers filled in (repr of
+    each double: the shortest text that reads back to the same bits)."""
+    support = np.atleast_2d(np.asarray(support, float))
+    coef = np.asarray(coef, float).ravel()
+    _check_kernel(kernel, sigma2)
+    if kernel == "poly" and not int(degree) >= 0:
+        raise InputError(f"kernel expansion: poly degree must be >= 0, got {degree!r}")
+    n, d = support.shape
+    n_pad = -(-n // 4) * 4
+    padded = np.zeros((n_pad, d))
+    padded[:n] = support
+    fields = {
+        "NAME": name, "M": str(n), "MP": str(n_pad), "D": str(d), "KIND": "0" if kernel == "rbf" else "1",
+        "DEGREE": str(int(degree)), "SV": _c_doubles(padded),
+        "SQ": _c_doubles(np.einsum("ij,ij->i", padded, padded)),
+        "COEF": _c_doubles(np.concatenate([coef, np.zeros(n_pad - n)])),
+        "NEG_GAMMA": repr(-0.5 / float(sigma2)) if kernel == "rbf" else "0.0", "COEF0": repr(float(coef0)),
+        # compressed column sparsity of a dense d x 1 vector: rows, cols, colind, row indices
+        "SPARSITY_IN": " ".join(map(str, [d, 1, 0, d, *range(d)])),
+    }
+    text = KERNEL_SUM_C.read_text()
+    for key, value in fields.items():
+        text = text.replace(f"@{key}@", value)
+    return text
+
+
+def kernel_sum_native(support, coef, kernel: str, sigma2: float | None = None, degree: int = 3,
+                      coef0: float = 1.0, name: str = "lsffc_kernel_sum") -> ca.Function:
+    """``z -> sum_i coef_i K(z, support_i)`` (rbf/poly) as hand-written C (`kernel_sum_source`), a CasADi
+    external function: Python evaluation runs it compiled (gcc, `KERNEL_SUM_CFLAGS`), and code generation inlines
+    its body, support vectors as static const arrays, into the generated model (the FMU).
+
+    Against `kernel_sum_function` (CasADi's own loops: a dependent chain of adds through memory per support vector)
+    it does the same arithmetic about 2-4x faster; results agree to round-off (tests).
+    """
+    support = np.atleast_2d(np.asarray(support, float))
+    src = kernel_sum_source(support, coef, kernel, sigma2, degree, coef0, name)
+    # the importer reads the source (body to inline) and compiles it at construction; the library it loads lives
+    # in the temp directory until the function is released
+    with tempfile.TemporaryDirectory(prefix="lsffc-kernel-") as tmp:
+        path = Path(tmp) / f"{name}.c"
+        path.write_text(src)
+        try:
+            importer = ca.Importer(str(path), "shell", {"compiler": "gcc", "flags": KERNEL_SUM_CFLAGS,
+                                                        "directory": tempfile.gettempdir() + os.sep})
+            return ca.external(name, importer)
+        except RuntimeError as e:
+            raise RunError(f"compiling the kernel expansion of {support.shape[0]} support vectors failed "
+                           f"(gcc {' '.join(KERNEL_SUM_CFLAGS)}; is gcc installed?): {e}") from None
 
 
 # -- the discrete-time controller description --------------------------------------------------------------

@@ -1,0 +1,72 @@
+/* LS-SVM kernel expansion f(z) = sum_i coef_i K(z, s_i) of the native feed-forward controller.
+ *
+ * Template: lsffc_cosim.control.native.kernel_sum_native fills the @FIELDS@ (the model's support vectors and
+ * coefficients become static const arrays). CasADi's Importer compiles the filled file for evaluation in Python,
+ * and code generation inlines the body between the CASADIEXTERNAL markers into model_gen.c, so the FMU and the
+ * Python reference run the same C.
+ *
+ * Kernels (lsffc_cosim.learning.kernels): KIND 0 = RBF exp(-|z - s|^2 / (2 sigma2)), with the distance taken as
+ * max(|s|^2 - 2 s.z + |z|^2, 0) and |s|^2 precomputed, as the Python model does it; KIND 1 = poly (s.z + coef0)^p.
+ *
+ * Speed: the work is M x D multiply-adds of s_i.z. Support vectors are row-major (each one contiguous); they are
+ * taken four at a time with separate sums over even and odd features, i.e. eight independent accumulation chains
+ * that gcc -O2 packs into SSE2 pairs (a single running sum per vector is bound by the add latency). The order of
+ * every sum is fixed by this source (no -ffast-math), so any x86_64 compiler and flags give the same bits.
+ * RBF terms whose exponent is below -746 are skipped: exp underflows to exactly 0 there (exp(-745.14) is already
+ * below half the smallest subnormal), so the skip is exact. Comparisons are written so that NaN propagates.
+ */
+#include <math.h>
+/*CASADIMETA
+:@NAME@_N_IN 1
+:@NAME@_N_OUT 1
+:@NAME@_NAME_IN[0] z
+:@NAME@_NAME_OUT[0] f
+:@NAME@_SPARSITY_IN[0] @SPARSITY_IN@
+:@NAME@_SPARSITY_OUT[0] 1 1 0 1 0
+*/
+/*CASADIEXTERNAL @NAME@ inline=1 */
+int @NAME@(const double **arg, double **res, long long int *iw, double *w, int mem) {
+  enum { M = @M@, MP = @MP@, D = @D@, KIND = @KIND@, DEGREE = @DEGREE@ };  /* MP: M rounded up to 4 */
+  static const double sv[MP * D] = {@SV@};  /* s_i = sv[i*D .. i*D+D-1]; rows M..MP-1 are zero */
+  static const double sq[MP] = {@SQ@};      /* |s_i|^2 */
+  static const double coef[MP] = {@COEF@};
+  static const double zeros[D] = {0.0};
+  const double neg_gamma = @NEG_GAMMA@, coef0 = @COEF0@;
+  const double *z = arg[0] ? arg[0] : zeros;
+  double f = 0.0, zz, q0 = 0.0, q1 = 0.0;
+  int i, j, k;
+  for (j = 0; j + 2 <= D; j += 2) { q0 += z[j] * z[j]; q1 += z[j + 1] * z[j + 1]; }
+  if (D & 1) q0 += z[D - 1] * z[D - 1];
+  zz = q0 + q1;
+  for (i = 0; i < MP; i += 4) {
+    const double *r0 = sv + (long)i * D, *r1 = r0 + D, *r2 = r1 + D, *r3 = r2 + D;
+    double a0 = 0.0, b0 = 0.0, a1 = 0.0, b1 = 0.0, a2 = 0.0, b2 = 0.0, a3 = 0.0, b3 = 0.0, g[4];
+    for (j = 0; j + 2 <= D; j += 2) {
+      const double zj = z[j], zk = z[j + 1];
+      a0 += r0[j] * zj; b0 += r0[j + 1] * zk;
+      a1 += r1[j] * zj; b1 += r1[j + 1] * zk;
+      a2 += r2[j] * zj; b2 += r2[j + 1] * zk;
+      a3 += r3[j] * zj; b3 += r3[j + 1] * zk;
+    }
+    if (D & 1) {
+      const double zj = z[D - 1];
+      a0 += r0[D - 1] * zj; a1 += r1[D - 1] * zj; a2 += r2[D - 1] * zj; a3 += r3[D - 1] * zj;
+    }
+    g[0] = a0 + b0; g[1] = a1 + b1; g[2] = a2 + b2; g[3] = a3 + b3;
+    for (k = 0; k < 4 && i + k < M; k++) {
+      if (KIND == 0) {
+        double d2 = sq[i + k] - 2.0 * g[k] + zz, e;
+        if (d2 < 0.0) d2 = 0.0;
+        e = d2 * neg_gamma;
+        if (!(e < -746.0)) f += coef[i + k] * exp(e);
+      } else {
+        const double t = g[k] + coef0;
+        f += coef[i + k] * (DEGREE == 1 ? t : DEGREE == 2 ? t * t : pow(t, (double)DEGREE));
+      }
+    }
+  }
+  if (res[0]) res[0][0] = f;
+/*CASADIEXTERNAL*/
+  (void)iw; (void)w; (void)mem;
+  return 0;
+}
