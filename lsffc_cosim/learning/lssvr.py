@@ -22,7 +22,9 @@ Solvers (``solver``):
   ``"kmeans"``: 10 Lloyd iterations from a random subset; ``"random"``: a random subset), features
   phi(x) = K(x, C) U diag(lambda^-1/2) from K(C, C) = U diag(lambda) U' (eigenvalues below
   ``1e-12 * lambda_max`` dropped), then the primal ridge problem with unregularised bias on those features,
-  accumulated in row chunks as P'(K'K)P (O(N M^2) time, O(M^2 + chunk*M) memory). Unlike LS-SVMlab's AFEm
+  accumulated in row chunks as P'(K'K)P (O(N M^2) time, O(M^2 + chunk*M) memory). Those moments square the
+  features' condition number; when their system's reciprocal condition estimate is below ``RCOND_QR`` (1e-10)
+  the problem is solved again by a streamed QR of the feature rows (backward stable; N=40k, M=1000: +3 s). Unlike LS-SVMlab's AFEm
   the eigenvalues are not divided by M, so gamma means the same as in the dual: with all N points as
   prototypes the solution is the exact dual one.
 * ``"auto"``: ``"primal"`` for the linear kernel; ``"dual"`` if N <= ``max_dual_samples`` (default 3000);
@@ -70,6 +72,9 @@ _SMALL = 2048  # below this size BLAS threads cost more than they give (and stal
 #: conditioning guard: a system matrix whose reciprocal condition estimate is below this is numerically
 #: unreliable (relative error bound cond * eps > 1e-4); `tune` scores such candidates +inf, `fit` warns
 RCOND_MIN = 1e-12
+#: below this reciprocal condition estimate of its normal equations the Nystrom ridge solve is redone by QR of
+#: the features (the normal equations' relative error bound cond * eps exceeds 1e-6 there)
+RCOND_QR = 1e-10
 #: a Nystrom basis must capture at least this fraction of the kernel's trace on the training data,
 #: sum_i ||phi(x_i)||^2 / sum_i k(x_i, x_i) (1 - the relative trace error of the Nystrom approximation);
 #: below it the retained eigenvalues are too few to represent the data (`fit` warns, `tune` scores +inf)
@@ -153,6 +158,33 @@ def ridge_with_bias(G: np.ndarray, s: np.ndarray, n: int, FtY: np.ndarray, ysum:
         rcond = 0.0
     b = (ysum - s @ w) / n
     return (w, b, rcond) if return_rcond else (w, b)
+
+
+def _ridge_with_bias_qr(F_chunks, Y_chunks, p: int, gamma: float):
+    """The ridge-with-bias problem of `ridge_with_bias` from the feature rows themselves (streamed QR).
+
+    Least squares on the augmented system [[F, 1], [I/sqrt(gamma), 0]] [w; b] = [Y; 0], reduced chunk by chunk:
+    [R, Q'Y] <- the R factor of [[R, Q'Y], [F_c, 1, Y_c]] (O(N p^2), O(p^2 + chunk p) memory). Backward stable:
+    its accuracy depends on cond([F 1; I/sqrt(gamma) 0]), not on the square of it as the normal equations do.
+    Returns (w, b, rcond) with rcond the reciprocal 1-norm condition estimate of R (the solve's relative error
+    bound is about eps / rcond, where the normal equations' is eps / rcond^2).
+    """
+    Y0 = next(Y_chunks)
+    m = Y0.shape[1]
+    Rt = np.zeros((p, p + 1 + m))
+    Rt[:, :p] = np.eye(p) / np.sqrt(gamma)
+    F, Yc = next(F_chunks), Y0
+    while True:
+        block = np.hstack([F, np.ones((F.shape[0], 1)), Yc])
+        Rt = sla.qr(np.vstack([Rt, block]), mode="r", overwrite_a=True, check_finite=False)[0][:p + 1]
+        try:
+            F, Yc = next(F_chunks), next(Y_chunks)
+        except StopIteration:
+            break
+    R = np.triu(Rt[:, :p + 1])
+    sol = sla.solve_triangular(R, Rt[:, p + 1:], check_finite=False)
+    rcond = float(sla.lapack.dtrcon(R, norm="1", uplo="U")[0])
+    return sol[:p], sol[p], rcond
 
 
 def _warn_conditioning(what: str, rcond: float, est) -> None:
@@ -402,6 +434,11 @@ class LSSVR(RegressorMixin, BaseEstimator):
                           f"{NYS_MIN_TRACE:.0%}): too few to represent the data; use more prototypes "
                           f"(n_components) or a wider kernel", ConditioningWarning, stacklevel=4)
         w, b, rcond = ridge_with_bias(G, P.T @ ks, N, P.T @ KtY, Ys.sum(axis=0), gamma, return_rcond=True)
+        if not rcond >= RCOND_QR:
+            # the moments square the features' condition number: re-solve from the features themselves
+            w, b, rcond = _ridge_with_bias_qr(
+                (kernel_matrix(Z[i:i + _CHUNK], C, **kp) @ P for i in range(0, N, _CHUNK)),
+                (Ys[i:i + _CHUNK] for i in range(0, N, _CHUNK)), P.shape[1], gamma)
         _warn_conditioning("Nystrom ridge solve", rcond, self)
         self.support_vectors_ = C
         self.projection_ = P
