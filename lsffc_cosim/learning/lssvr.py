@@ -24,9 +24,9 @@ Solvers (``solver``):
   ``1e-12 * lambda_max`` dropped), then the primal ridge problem with unregularised bias on those features,
   accumulated in row chunks as P'(K'K)P (O(N M^2) time, O(M^2 + chunk*M) memory). Those moments square the
   features' condition number; when their system's reciprocal condition estimate is below ``RCOND_QR`` (1e-10)
-  the problem is solved again by a streamed QR of the feature rows (backward stable; N=40k, M=1000: +3 s). Unlike LS-SVMlab's AFEm
-  the eigenvalues are not divided by M, so gamma means the same as in the dual: with all N points as
-  prototypes the solution is the exact dual one.
+  the problem is solved again by a streamed QR of the feature rows (backward stable; N=40k, M=1000: +3 s).
+  Unlike LS-SVMlab's AFEm the eigenvalues are not divided by M, so gamma means the same as in the dual: with
+  all N points as prototypes the solution is the exact dual one.
 * ``"auto"``: ``"primal"`` for the linear kernel; ``"dual"`` if N <= ``max_dual_samples`` (default 3000);
   otherwise ``"nystrom"`` with ``n_components`` (default min(N, 1000)). The choice is stored in ``solver_``.
 
