@@ -76,6 +76,11 @@ def test_cli_writes_summary_and_report(tmp_path, capsys):
     assert s2["J"]["J2"] == pytest.approx(s["J"]["J2"], rel=0.05)
     with np.load(out / "nominal.npz", allow_pickle=False) as z:
         assert z["x_m"].shape == z["time"].shape
+        x_t_std = float(np.std(z["x_t"]))
+    # the sensor-chain floor of J2 is the configured noise std over std(x_t) (A/D adds ~1e-6 of it)
+    from lsffc_cosim.hybrid.physical import X_NOISE_STD
+    assert s["noise_floor_J2_pct"] == pytest.approx(100 * X_NOISE_STD / x_t_std, rel=0.05)
+    assert s["J"]["J2"] > 0.9 * s["noise_floor_J2_pct"]
 
 
 @pytest.mark.parametrize("argv, msg", [

@@ -115,8 +115,9 @@ def write_report(summary: dict, run, out: Path, trials: list[dict]) -> None:
     lines += ["", "## Evaluation criteria (vRTHS benchmark)", ""]
     lines.append(j_table({"measured x_m (benchmark)": s["J"], "actuator displacement (noise-free)":
                           s.get("J_actuator")}))
-    lines.append("J1 in ms, J2-J9 in %. J on x_m includes the sensor noise (std 1.6e-5 m), a floor of "
-                 f"{s.get('noise_floor_J2_pct', float('nan')):.2f} % on J2 and J4 for this record.")
+    lines.append("J1 in ms, J2-J9 in %. J on x_m includes the sensor chain (noise, A/D): a perfect actuator "
+                 f"would score J2 = {s.get('noise_floor_J2_pct', float('nan')):.2f} % on this record "
+                 "(`noise_floor_J2_pct`).")
     if trials:
         agg = s["robustness"]
         lines += ["", f"## Robustness: {agg['n_trials']} perturbed trials (seed {s['setup']['seed']})", "",

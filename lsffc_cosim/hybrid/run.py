@@ -113,7 +113,9 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     run = simulate(setup, progress=bar)
     bar.close("unstable" if not run.stable else "")
     sim_s = (n_samples - 1) * setup.dt
-    noise_floor = float(100 * 1.6e-5 / np.std(run.signals["x_t"])) if run.stable and noise else 0.0
+    # J2 of a perfect actuator: what the sensor chain alone (noise + A/D) adds to x_m in this very run
+    sig = run.signals
+    noise_floor = float(100 * np.std(sig["x_m"] - sig["x_act"]) / np.std(sig["x_t"])) if run.stable else 0.0
     summary = {
         "J": _clean(run.J), "stable_fraction": None, "trials": [],
         "J_actuator": _clean(run.J_actuator), "stable": run.stable, "message": run.message,
