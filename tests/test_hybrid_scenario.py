@@ -111,3 +111,18 @@ def test_user_slave_as_controller_equals_the_builtin():
     with pytest.raises(ValueError, match="x_t"):
         from lsffc_cosim.hybrid.physical import Converter
         simulate(HybridSetup(controller=Converter("c"), duration=6.5))
+
+
+def test_cli_refuses_a_too_short_record_before_training(tmp_path, capsys, monkeypatch):
+    """A record too short to evaluate is an input error found before the feed-forward model is trained."""
+    import lsffc_cosim.hybrid.feedforward as ff
+
+    def no_training(*a, **k):
+        raise AssertionError("trained before validating the record")
+    monkeypatch.setattr(ff, "train_feedforward", no_training)
+    rec = tmp_path / "short.csv"
+    rec.write_text("time_s,ground_accel_m_per_s2\n0,0\n0.001,0.5\n0.002,-0.2\n")
+    rc = main(["hybrid", "--record", str(rec), "--controller", "lssvm", "--out", str(tmp_path / "o"), "--quiet"])
+    assert rc == 2
+    assert "too short" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

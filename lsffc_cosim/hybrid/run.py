@@ -45,14 +45,14 @@ def _name(x):
 
 def validate(setup: HybridSetup) -> None:
     """Check the user's choices (files, names, numbers) before anything long runs."""
-    from .excitation import load_record
     from .integrators import INTEGRATORS
     from .model import load_structure
+    from .scenario import sampled_record
 
     load_structure(setup.structure)
-    gm = load_record(setup.record, setup.scale)
     if setup.duration is not None and not setup.duration > 0:
         raise InputError(f"duration must be > 0 s, got {setup.duration}")
+    gm, _ = sampled_record(setup)
     if setup.integrator not in INTEGRATORS:
         raise InputError(f"unknown integrator {setup.integrator!r}; choose one of {', '.join(INTEGRATORS)}")
     c = setup.controller

@@ -120,15 +120,21 @@ def _controller(setup: HybridSetup):
     return {"ctrl": s}, [], [f"ctrl.{target}"], (["ctrl.x_m"] if "x_m" in s.inputs else []), "ctrl.u"
 
 
+def sampled_record(setup: HybridSetup):
+    """The scaled record and its samples on the run's grid (InputError if too short to evaluate J1-J9)."""
+    gm = load_record(setup.record, setup.scale)
+    ag = gm.sample(setup.fs, setup.duration)
+    if ag.size < 64:
+        raise InputError(f"record {gm.name!r}: {ag.size} samples at {setup.fs} Hz is too short to evaluate")
+    return gm, ag
+
+
 def build(setup: HybridSetup, plant=None):
     """Components, connections, external inputs, recorded names, stop time and the sampled record."""
     from ..cosim.fmu_slave import FMUSlave
     from .rig import plant_fmu, plant_parameters
 
-    gm = load_record(setup.record, setup.scale)
-    ag = gm.sample(setup.fs, setup.duration)
-    if ag.size < 64:
-        raise InputError(f"record {gm.name!r}: {ag.size} samples at {setup.fs} Hz is too short to evaluate")
+    gm, ag = sampled_record(setup)
     if setup.partition_specimen not in ("nominal", "actual"):
         raise InputError(f"partition_specimen must be 'nominal' or 'actual', got {setup.partition_specimen!r}")
     k_e = (setup.perturbation or {}).get("k_e") if setup.partition_specimen == "actual" else None
