@@ -64,6 +64,22 @@ def test_rbf_underflow_skip_is_exact(e):
     assert (expected == 0.0) == (e < -745.14)
 
 
+@pytest.mark.parametrize("kernel,kw", [("rbf", {"sigma2": 9.0}), ("poly", {"degree": 3, "coef0": 0.5})])
+def test_vector_and_plain_c_paths_give_the_same_bits_at_any_optimisation(kernel, kw):
+    """The SSE2 vector-extension path and the plain-C fallback fix the same order of every sum, so the bits
+    agree between them and across -O0 / -O2 / -O3."""
+    rng = np.random.default_rng(7)
+    S, coef = rng.standard_normal((21, 9)), rng.standard_normal(21)
+    Z = rng.standard_normal((30, 9))
+    runs = []
+    for flags in (["-O2", "-std=c99"], ["-O2", "-std=c99", "-DLSFFC_KERNEL_PLAIN_C"], ["-O0"],
+                  ["-O3", "-DLSFFC_KERNEL_PLAIN_C"]):
+        f = native.kernel_sum_native(S, coef, kernel, **kw, cflags=flags)
+        runs.append([float(f(z)) for z in Z])
+    for other in runs[1:]:
+        assert other == runs[0]
+
+
 def test_native_kernel_sum_propagates_nan_and_rejects_bad_models():
     S = np.ones((3, 2))
     f = native.kernel_sum_native(S, np.ones(3), "rbf", sigma2=1.0)

@@ -26,7 +26,7 @@
 */
 /*CASADIEXTERNAL @NAME@ inline=1 */
 int @NAME@(const double **arg, double **res, long long int *iw, double *w, int mem) {
-  enum { M = @M@, MP = @MP@, D = @D@, KIND = @KIND@, DEGREE = @DEGREE@ };  /* MP: M rounded up to 4 */
+  enum { M = @M@, MP = @MP@, D = @D@, KIND = @KIND@, DEGREE = @DEGREE@ };  /* MP: M rounded up to 8 */
   static const double sv[MP * D] = {@SV@};  /* s_i = sv[i*D .. i*D+D-1]; rows M..MP-1 are zero */
   static const double sq[MP] = {@SQ@};      /* |s_i|^2 */
   static const double coef[MP] = {@COEF@};
@@ -38,22 +38,47 @@ int @NAME@(const double **arg, double **res, long long int *iw, double *w, int m
   for (j = 0; j + 2 <= D; j += 2) { q0 += z[j] * z[j]; q1 += z[j + 1] * z[j + 1]; }
   if (D & 1) q0 += z[D - 1] * z[D - 1];
   zz = q0 + q1;
-  for (i = 0; i < MP; i += 4) {
-    const double *r0 = sv + (long)i * D, *r1 = r0 + D, *r2 = r1 + D, *r3 = r2 + D;
-    double a0 = 0.0, b0 = 0.0, a1 = 0.0, b1 = 0.0, a2 = 0.0, b2 = 0.0, a3 = 0.0, b3 = 0.0, g[4];
+  for (i = 0; i < MP; i += 8) {
+    double g[8];
+#if defined(__GNUC__) && defined(__SSE2__) && !defined(LSFFC_KERNEL_PLAIN_C)
+    /* GCC/clang vector extension (SSE2, in every x86_64): lane 0 sums the even features, lane 1 the odd ones */
+    typedef double v2 __attribute__((vector_size(16)));
+    const double *r = sv + (long)i * D;
+    v2 a0 = {0.0, 0.0}, a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0, zj, s;
+#define LSFFC_MAC(acc, row) (__builtin_memcpy(&s, r + (row) * D + j, sizeof s), acc += s * zj)
     for (j = 0; j + 2 <= D; j += 2) {
-      const double zj = z[j], zk = z[j + 1];
-      a0 += r0[j] * zj; b0 += r0[j + 1] * zk;
-      a1 += r1[j] * zj; b1 += r1[j + 1] * zk;
-      a2 += r2[j] * zj; b2 += r2[j + 1] * zk;
-      a3 += r3[j] * zj; b3 += r3[j + 1] * zk;
+      __builtin_memcpy(&zj, z + j, sizeof zj);
+      LSFFC_MAC(a0, 0); LSFFC_MAC(a1, 1); LSFFC_MAC(a2, 2); LSFFC_MAC(a3, 3);
+      LSFFC_MAC(a4, 4); LSFFC_MAC(a5, 5); LSFFC_MAC(a6, 6); LSFFC_MAC(a7, 7);
     }
+#undef LSFFC_MAC
     if (D & 1) {
-      const double zj = z[D - 1];
-      a0 += r0[D - 1] * zj; a1 += r1[D - 1] * zj; a2 += r2[D - 1] * zj; a3 += r3[D - 1] * zj;
+      const double zl = z[D - 1];
+      a0[0] += r[D - 1] * zl; a1[0] += r[2 * D - 1] * zl; a2[0] += r[3 * D - 1] * zl; a3[0] += r[4 * D - 1] * zl;
+      a4[0] += r[5 * D - 1] * zl; a5[0] += r[6 * D - 1] * zl; a6[0] += r[7 * D - 1] * zl; a7[0] += r[8 * D - 1] * zl;
     }
-    g[0] = a0 + b0; g[1] = a1 + b1; g[2] = a2 + b2; g[3] = a3 + b3;
-    for (k = 0; k < 4 && i + k < M; k++) {
+    g[0] = a0[0] + a0[1]; g[1] = a1[0] + a1[1]; g[2] = a2[0] + a2[1]; g[3] = a3[0] + a3[1];
+    g[4] = a4[0] + a4[1]; g[5] = a5[0] + a5[1]; g[6] = a6[0] + a6[1]; g[7] = a7[0] + a7[1];
+#else
+    /* plain C, the same sums in the same order: a* over the even features, b* over the odd ones */
+    for (k = 0; k < 8; k += 4) {
+      const double *r0 = sv + (long)(i + k) * D, *r1 = r0 + D, *r2 = r1 + D, *r3 = r2 + D;
+      double a0 = 0.0, b0 = 0.0, a1 = 0.0, b1 = 0.0, a2 = 0.0, b2 = 0.0, a3 = 0.0, b3 = 0.0;
+      for (j = 0; j + 2 <= D; j += 2) {
+        const double zj = z[j], zk = z[j + 1];
+        a0 += r0[j] * zj; b0 += r0[j + 1] * zk;
+        a1 += r1[j] * zj; b1 += r1[j + 1] * zk;
+        a2 += r2[j] * zj; b2 += r2[j + 1] * zk;
+        a3 += r3[j] * zj; b3 += r3[j + 1] * zk;
+      }
+      if (D & 1) {
+        const double zl = z[D - 1];
+        a0 += r0[D - 1] * zl; a1 += r1[D - 1] * zl; a2 += r2[D - 1] * zl; a3 += r3[D - 1] * zl;
+      }
+      g[k] = a0 + b0; g[k + 1] = a1 + b1; g[k + 2] = a2 + b2; g[k + 3] = a3 + b3;
+    }
+#endif
+    for (k = 0; k < 8 && i + k < M; k++) {
       if (KIND == 0) {
         double d2 = sq[i + k] - 2.0 * g[k] + zz, e;
         if (d2 < 0.0) d2 = 0.0;

@@ -164,7 +164,7 @@ def kernel_sum_source(support, coef, kernel: str, sigma2: float | None = None, d
     if kernel == "poly" and not int(degree) >= 0:
         raise InputError(f"kernel expansion: poly degree must be >= 0, got {degree!r}")
     n, d = support.shape
-    n_pad = -(-n // 4) * 4
+    n_pad = -(-n // 8) * 8
     padded = np.zeros((n_pad, d))
     padded[:n] = support
     fields = {
@@ -183,28 +183,31 @@ def kernel_sum_source(support, coef, kernel: str, sigma2: float | None = None, d
 
 
 def kernel_sum_native(support, coef, kernel: str, sigma2: float | None = None, degree: int = 3,
-                      coef0: float = 1.0, name: str = "lsffc_kernel_sum") -> ca.Function:
+                      coef0: float = 1.0, name: str = "lsffc_kernel_sum", *,
+                      cflags: list[str] | None = None) -> ca.Function:
     """``z -> sum_i coef_i K(z, support_i)`` (rbf/poly) as hand-written C (`kernel_sum_source`), a CasADi
     external function: Python evaluation runs it compiled (gcc, `KERNEL_SUM_CFLAGS`), and code generation inlines
-    its body, support vectors as static const arrays, into the generated model (the FMU).
+    its body, support vectors as static const arrays, into the generated model (the FMU). ``cflags``: flags of
+    the Python-side build instead of `KERNEL_SUM_CFLAGS` (``-DLSFFC_KERNEL_PLAIN_C`` selects the plain-C path).
 
     Against `kernel_sum_function` (CasADi's own loops: a dependent chain of adds through memory per support vector)
     it does the same arithmetic about 2-4x faster; results agree to round-off (tests).
     """
     support = np.atleast_2d(np.asarray(support, float))
     src = kernel_sum_source(support, coef, kernel, sigma2, degree, coef0, name)
+    flags = KERNEL_SUM_CFLAGS if cflags is None else cflags
     # the importer reads the source (body to inline) and compiles it at construction; the library it loads lives
     # in the temp directory until the function is released
     with tempfile.TemporaryDirectory(prefix="lsffc-kernel-") as tmp:
         path = Path(tmp) / f"{name}.c"
         path.write_text(src)
         try:
-            importer = ca.Importer(str(path), "shell", {"compiler": "gcc", "flags": KERNEL_SUM_CFLAGS,
+            importer = ca.Importer(str(path), "shell", {"compiler": "gcc", "flags": list(flags),
                                                         "directory": tempfile.gettempdir() + os.sep})
             return ca.external(name, importer)
         except RuntimeError as e:
             raise RunError(f"compiling the kernel expansion of {support.shape[0]} support vectors failed "
-                           f"(gcc {' '.join(KERNEL_SUM_CFLAGS)}; is gcc installed?): {e}") from None
+                           f"(gcc {' '.join(flags)}; is gcc installed?): {e}") from None
 
 
 # -- the discrete-time controller description --------------------------------------------------------------
