@@ -8,15 +8,17 @@ Rows:
   a C host: no libpython); the in-process `FeedForwardController` slave for reference.
   **Target: native <= 2 us/step from C.**
 * LS-SVM feed-forward, RBF kernel, 100 stop operators, n support vectors (dual solution on n training samples, so
-  every sample is a support vector): native C from the C host and from fmpy, against n.
+  every sample is a support vector): native C from the C host and from fmpy, against n. The kernel sum is the
+  hand-written C of ``fmu/controller/kernel_sum.c``; with ``--casadi-loops`` also the same FMU with the sum left to
+  CasADi's generated loops (``native_c=False``, the code before that C existed), from the C host.
 * PIDF: native C (C host, fmpy), pythonfmu (fmpy), in-process slave.
 
-Each C figure is the minimum over ``--repeat`` runs of ``--steps`` steps, the host process pinned to CPU 0; each
+Each C figure is the minimum over ``--repeat`` runs of ``--steps`` steps, the host process pinned to ``--cpu``; each
 Python figure the minimum over ``--repeat`` loops. The models are trained here on a synthetic hysteretic record
 (the benchmark measures cost, not accuracy). Build time (CasADi codegen + gcc, uncached) is reported too.
 
 Run: .venv/bin/python benchmarks/bench_control_fmu.py [--steps 20000] [--repeat 5] [--support 50,200,1000,2000]
-     [--json out.json]
+     [--cpu 0] [--casadi-loops] [--json out.json]
 """
 from __future__ import annotations
 
@@ -82,10 +84,10 @@ def fmpy_us_per_step(fmu, inputs: dict[str, np.ndarray], outputs, repeat):
     return best
 
 
-def c_us_per_step(fmu, inputs, outputs, repeat):
+def c_us_per_step(fmu, inputs, outputs, repeat, cpu=0):
     from lsffc_cosim.fmi.chost import run_fmu
 
-    return run_fmu(fmu, inputs, outputs, h=DT, repeat=repeat, cpu=0).us_per_step
+    return run_fmu(fmu, inputs, outputs, h=DT, repeat=repeat, cpu=cpu).us_per_step
 
 
 def slave_us_per_step(make, inputs: dict[str, np.ndarray], outputs, repeat):
@@ -116,9 +118,12 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--support", default="50,100,200,500,1000,2000",
                     help="comma-separated numbers of RBF support vectors")
+    ap.add_argument("--cpu", type=int, default=0, help="CPU to pin this process and the C host to (default 0)")
+    ap.add_argument("--casadi-loops", action="store_true",
+                    help="also time each RBF FMU with the kernel sum as CasADi's generated loops (native_c=False)")
     ap.add_argument("--json", help="also write the rows as JSON here")
     args = ap.parse_args(argv)
-    pin(0)
+    pin(args.cpu)
     from lsffc_cosim.control.feedforward import FeedForwardController
     from lsffc_cosim.control.fmu_native import build_feedforward_native_fmu, build_pidf_native_fmu
     from lsffc_cosim.control.fmu_python import build_feedforward_fmu, build_pidf_fmu
@@ -141,7 +146,7 @@ def main(argv=None):
     model_path = lin.save(tmp / "linear.npz")
     nat, bt = timed(lambda: build_feedforward_native_fmu(lin, tmp / "lin_native.fmu"))
     name = "LS-SVM ffwd, linear, 100 stop ops"
-    row(name, "native C (FMI 2)", "C host", c_us_per_step(nat, ffwd_in, ffwd_out, args.repeat), bt)
+    row(name, "native C (FMI 2)", "C host", c_us_per_step(nat, ffwd_in, ffwd_out, args.repeat, args.cpu), bt)
     row(name, "native C (FMI 2)", "fmpy", fmpy_us_per_step(nat, ffwd_in, ffwd_out, args.repeat))
     py, bt = timed(lambda: build_feedforward_fmu(model_path, tmp / "lin_python.fmu"))
     row(name, "pythonfmu (FMI 2)", "fmpy", fmpy_us_per_step(py, ffwd_in, ffwd_out, args.repeat), bt)
@@ -157,8 +162,12 @@ def main(argv=None):
         assert m.support_vectors_.shape[0] == n_sv
         nat, bt = timed(lambda: build_feedforward_native_fmu(m, tmp / f"rbf{n_sv}.fmu"))
         name = f"LS-SVM ffwd, RBF, 100 stop ops, {n_sv} SV"
-        row(name, "native C (FMI 2)", "C host", c_us_per_step(nat, ffwd_in, ffwd_out, args.repeat), bt,
+        row(name, "native C (FMI 2)", "C host", c_us_per_step(nat, ffwd_in, ffwd_out, args.repeat, args.cpu), bt,
             n_support=n_sv)
+        if args.casadi_loops:
+            old, bt = timed(lambda: build_feedforward_native_fmu(m, tmp / f"rbf{n_sv}_loops.fmu", native_c=False))
+            row(name, "native C, CasADi loops (FMI 2)", "C host",
+                c_us_per_step(old, ffwd_in, ffwd_out, args.repeat, args.cpu), bt, n_support=n_sv)
         row(name, "native C (FMI 2)", "fmpy", fmpy_us_per_step(nat, ffwd_in, ffwd_out, args.repeat),
             n_support=n_sv)
         row(name, "in-process slave", "Python", slave_us_per_step(lambda: FeedForwardController(m), ffwd_in,
@@ -169,7 +178,7 @@ def main(argv=None):
     par = dict(kp=2.0, ki=30.0, kd=0.01, tf=0.005, kf=0.1, kr=0.5, u_min=-10.0, u_max=10.0)
     pin_in = {"x_ref": x_ref, "x": 0.9 * x_ref}
     nat, bt = timed(lambda: build_pidf_native_fmu(par, tmp / "pidf_native.fmu"))
-    row("PIDF", "native C (FMI 2)", "C host", c_us_per_step(nat, pin_in, ["u"], args.repeat), bt)
+    row("PIDF", "native C (FMI 2)", "C host", c_us_per_step(nat, pin_in, ["u"], args.repeat, args.cpu), bt)
     row("PIDF", "native C (FMI 2)", "fmpy", fmpy_us_per_step(nat, pin_in, ["u"], args.repeat))
     py, bt = timed(lambda: build_pidf_fmu(par, tmp / "pidf_python.fmu"))
     row("PIDF", "pythonfmu (FMI 2)", "fmpy", fmpy_us_per_step(py, pin_in, ["u"], args.repeat), bt)
@@ -177,7 +186,7 @@ def main(argv=None):
                                                                  args.repeat))
 
     print(f"Controller FMU cost per step ({args.steps} steps of {DT * 1e3:g} ms, best of {args.repeat}; "
-          f"C host pinned to CPU 0; fmpy = setReal + getReal + doStep)\n")
+          f"C host pinned to CPU {args.cpu}; fmpy = setReal + getReal + doStep)\n")
     print("| controller | FMU | host | us/step | build s |")
     print("|---|---|---|---:|---:|")
     for r in rows:
@@ -185,6 +194,15 @@ def main(argv=None):
         b = "" if r["build_s"] is None else f"{r['build_s']:.2f}"
         note = f" ({r['note']})" if r.get("note") else ""
         print(f"| {r['controller']} | {r['fmu']} | {r['host']}{note} | {us} | {b} |")
+    if args.casadi_loops:
+        print("\nRBF kernel sum, C host (us/step): CasADi's loops against fmu/controller/kernel_sum.c\n")
+        print("| support vectors | CasADi loops | kernel_sum.c | speed-up |")
+        print("|---:|---:|---:|---:|")
+        for r in rows:
+            if r.get("n_support") and r["fmu"] == "native C (FMI 2)" and r["host"] == "C host":
+                o = next(q for q in rows if q.get("n_support") == r["n_support"] and "CasADi loops" in q["fmu"])
+                print(f"| {r['n_support']} | {o['us_per_step']:.2f} | {r['us_per_step']:.2f} | "
+                      f"{o['us_per_step'] / r['us_per_step']:.1f}x |")
     target = next(r for r in rows if r["controller"].startswith("LS-SVM ffwd, linear") and r["host"] == "C host"
                   and r["us_per_step"] is not None)
     print(f"\nTarget native linear/100 stop ops from C <= 2 us/step: {target['us_per_step']:.2f} us/step -> "

@@ -72,16 +72,20 @@ def _export(spec, out, fmi: int) -> Path:
     return export_fmu(spec, fmi=fmi, out=out)
 
 
-def feedforward_spec(model, clamp: bool = False, u_min: float = -1e9, u_max: float = 1e9):
-    ctrl = native.inverse_model_controller(model, name=FEEDFORWARD_ID, clamp=clamp, u_min=u_min, u_max=u_max)
+def feedforward_spec(model, clamp: bool = False, u_min: float = -1e9, u_max: float = 1e9, native_c: bool = True):
+    ctrl = native.inverse_model_controller(model, name=FEEDFORWARD_ID, clamp=clamp, u_min=u_min, u_max=u_max,
+                                           native_c=native_c)
     return controller_spec(ctrl, units={"x_des": "m"}, booleans=("clamp",),
                            default_step=float(model.dt_))
 
 
 def build_feedforward_native_fmu(model, out: str | os.PathLike | None = None, *, fmi: int = 2,
-                                 clamp: bool = False, u_min: float = -1e9, u_max: float = 1e9) -> Path:
+                                 clamp: bool = False, u_min: float = -1e9, u_max: float = 1e9,
+                                 native_c: bool = True) -> Path:
     """Native FMU of the LS-SVM feed-forward controller. ``model``: a model file path or a fitted
-    `InverseHysteresisModel`. Returns the FMU path (``out``, or the cached FMU when ``out`` is None)."""
+    `InverseHysteresisModel`. Returns the FMU path (``out``, or the cached FMU when ``out`` is None).
+    ``native_c=False`` builds the RBF/poly kernel sum from CasADi's own loops instead of the hand-written C of
+    ``fmu/controller/kernel_sum.c`` (same results to round-off, 2-3x slower; kept for comparison)."""
     from .feedforward import check_model, check_model_file
 
     if isinstance(model, (str, os.PathLike)):
@@ -90,7 +94,7 @@ def build_feedforward_native_fmu(model, out: str | os.PathLike | None = None, *,
         check_model(model)
     if u_min > u_max:
         raise InputError(f"u_min ({u_min}) must not be greater than u_max ({u_max})")
-    return _export(feedforward_spec(model, clamp, u_min, u_max), out, fmi)
+    return _export(feedforward_spec(model, clamp, u_min, u_max, native_c), out, fmi)
 
 
 def pidf_spec(parameters: dict | None = None, pidf=None):

@@ -364,8 +364,9 @@ def feature_state_names(builder) -> list[str]:
     return names
 
 
-def lssvr_expression(reg, F):
-    """`lsffc_cosim.learning.lssvr.LSSVR.predict` (one sample, scalar output) in CasADi."""
+def lssvr_expression(reg, F, native_c: bool = True):
+    """`lsffc_cosim.learning.lssvr.LSSVR.predict` (one sample, scalar output) in CasADi; ``native_c``: see
+    `kernel_expansion`."""
     if np.ndim(reg.y_mean_) and np.size(reg.y_mean_) != 1:
         raise InputError(f"the regressor has {np.size(reg.y_mean_)} outputs; the controller needs exactly one")
     mean, scale = np.asarray(reg.x_mean_, float), np.asarray(reg.x_scale_, float)
@@ -379,18 +380,19 @@ def lssvr_expression(reg, F):
         f = ca.dot(ca.DM(w_raw), F) + (float(reg.b_) - float(w_raw @ mean))
     else:
         f = kernel_expansion(standardize(F, mean, scale), reg.support_vectors_, reg.alpha_, reg.b_, reg.kernel,
-                             sigma2=reg.sigma2, degree=reg.degree, coef0=reg.coef0)
+                             sigma2=reg.sigma2, degree=reg.degree, coef0=reg.coef0, native_c=native_c)
     return unstandardize(f, np.ravel(reg.y_mean_)[0], np.ravel(reg.y_scale_)[0])
 
 
 def inverse_model_controller(model, name: str = "lssvm_feedforward", clamp: bool = False,
-                             u_min: float = -1e9, u_max: float = 1e9) -> DiscreteController:
+                             u_min: float = -1e9, u_max: float = 1e9, native_c: bool = True) -> DiscreteController:
     """A fitted `InverseHysteresisModel` as the feed-forward controller of
     `lsffc_cosim.control.feedforward.FeedForwardController`, step for step (same outputs to round-off).
 
     Input ``x_des``; outputs ``u`` and ``x_des_out_of_range``; parameters ``clamp`` (0/1), ``u_min``, ``u_max``.
     States: the feature memory (`feature_state_names`). The model's constants (thresholds, scaling, support
-    vectors or primal weights, output clip, training range) are folded into the generated code.
+    vectors or primal weights, output clip, training range) are folded into the generated code. ``native_c``:
+    the RBF/poly kernel sum as hand-written C (default) or as CasADi's own loops (`kernel_expansion`).
     """
     from .feedforward import RANGE_RTOL, check_model
 
@@ -408,7 +410,7 @@ def inverse_model_controller(model, name: str = "lssvm_feedforward", clamp: bool
     out = ca.logic_or(x < lo - tol, x > hi + tol)
     x_m = ca.if_else(ca.logic_and(clamp_p > 0.5, out), fmin(fmax(x, lo), hi), x)
     F, z_next = feature_step(fb, x_m, z)
-    v = lssvr_expression(reg, F)
+    v = lssvr_expression(reg, F, native_c)
     if model.output_clip_ is not None:
         v = saturate(v, float(model.output_clip_[0]), float(model.output_clip_[1]))
     y = ca.vertcat(saturate(v, lo_u, hi_u), ca.if_else(out, 1.0, 0.0))
