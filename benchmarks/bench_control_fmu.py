@@ -124,14 +124,19 @@ def main(argv=None):
     ap.add_argument("--json", help="also write the rows as JSON here")
     args = ap.parse_args(argv)
     pin(args.cpu)
+    with tempfile.TemporaryDirectory(prefix="bench-control-") as work:   # FMUs and build cache, removed after
+        os.environ.setdefault("LSFFC_COSIM_CACHE", str(Path(work) / "cache"))  # uncached builds
+        rows = _run(args, Path(work))
+    _print(args, rows)
+
+
+def _run(args, tmp):
     from lsffc_cosim.control.feedforward import FeedForwardController
     from lsffc_cosim.control.fmu_native import build_feedforward_native_fmu, build_pidf_native_fmu
     from lsffc_cosim.control.fmu_python import build_feedforward_fmu, build_pidf_fmu
     from lsffc_cosim.control.pidf import PIDF
     from lsffc_cosim.learning.inverse import InverseHysteresisModel
 
-    os.environ.setdefault("LSFFC_COSIM_CACHE", tempfile.mkdtemp(prefix="lsffc-bench-"))  # uncached builds
-    tmp = Path(tempfile.mkdtemp(prefix="bench-control-"))
     rows = []
     x_ref = reference_input(args.steps)
     ffwd_in, ffwd_out = {"x_des": x_ref}, ["u"]
@@ -185,6 +190,10 @@ def main(argv=None):
     row("PIDF", "in-process slave", "Python", slave_us_per_step(lambda: PIDF(parameters=par), pin_in, ["u"],
                                                                  args.repeat))
 
+    return rows
+
+
+def _print(args, rows):
     print(f"Controller FMU cost per step ({args.steps} steps of {DT * 1e3:g} ms, best of {args.repeat}; "
           f"C host pinned to CPU {args.cpu}; fmpy = setReal + getReal + doStep)\n")
     print("| controller | FMU | host | us/step | build s |")
