@@ -2,7 +2,8 @@
 
 No Python at run time: the CasADi step/output functions become C, wrapped by the project's FMI 2.0 / 3.0
 Co-Simulation wrapper (FMU state get/set/serialize, parameter bounds, NaN guards come from there). The LS-SVM
-feed-forward controller embeds its model as constants in the generated code; the PIDF keeps its gains as
+feed-forward controller embeds its model as constants in the generated code (an RBF/poly kernel sum as the
+hand-written C of ``fmu/controller/kernel_sum.c``, see `native.kernel_sum_native`); the PIDF keeps its gains as
 run-time parameters.
 
 Variables of the feed-forward FMU: input ``x_des`` (m); outputs ``u`` (unit of the training data) and

@@ -15,8 +15,11 @@ Building blocks, each mirroring a numpy implementation of `lsffc_cosim.learning`
 * `play_update` + `stop_from_play`: the streaming stop-operator bank (state: the play vector), `stop_update` the
   textbook form,
 * `backward_difference`, `standardize` / `unstandardize`, `saturate`,
-* `kernel_expansion`: ``sum_i c_i K(z, sv_i) + b`` for the RBF/poly kernels (a never-inlined loop over the
-  support vectors, `kernel_sum_function`), or primal weights ``w.z + b`` for the linear kernel,
+* `kernel_expansion`: ``sum_i c_i K(z, sv_i) + b``: primal weights ``w.z + b`` for the linear kernel; for the
+  RBF/poly kernels one call of `kernel_sum_native` -- hand-written C (``fmu/controller/kernel_sum.c``, support
+  vectors as static const arrays, vectorised sums) that CasADi compiles for Python evaluation and inlines into
+  generated code -- or, with ``native_c=False``, `kernel_sum_function` (CasADi's own loops: a scalar chain of
+  dependent adds per support vector, 2-3x slower; the reference the tests hold the C against),
 * `fmin` / `fmax` as selects (fast in generated C).
 
 `feature_step` is `FeatureBuilder.step`, `lssvr_expression` is `LSSVR.predict` for one sample;
@@ -191,7 +194,7 @@ def kernel_sum_native(support, coef, kernel: str, sigma2: float | None = None, d
     the Python-side build instead of `KERNEL_SUM_CFLAGS` (``-DLSFFC_KERNEL_PLAIN_C`` selects the plain-C path).
 
     Against `kernel_sum_function` (CasADi's own loops: a dependent chain of adds through memory per support vector)
-    it does the same arithmetic about 2-4x faster; results agree to round-off (tests).
+    it does the same arithmetic 2-3x faster per FMU step; results agree to round-off (tests).
     """
     support = np.atleast_2d(np.asarray(support, float))
     src = kernel_sum_source(support, coef, kernel, sigma2, degree, coef0, name)
