@@ -10,7 +10,7 @@ import pytest
 from lsffc_cosim.control import native
 from lsffc_cosim.control.feedforward import FeedForwardController
 from lsffc_cosim.control.fmu_native import build_feedforward_native_fmu
-from lsffc_cosim.errors import InputError
+from lsffc_cosim.errors import InputError, RunError
 from lsffc_cosim.fmi.chost import run_fmu
 from lsffc_cosim.learning.hysteresis import stop_operator
 from lsffc_cosim.learning.inverse import InverseHysteresisModel
@@ -80,6 +80,15 @@ def test_vector_and_plain_c_paths_give_the_same_bits_at_any_optimisation(kernel,
         assert other == runs[0]
 
 
+def test_native_kernel_sum_compiles_a_model_once_per_process():
+    rng = np.random.default_rng(11)
+    S, coef = rng.standard_normal((6, 3)), rng.standard_normal(6)
+    f = native.kernel_sum_native(S, coef, "rbf", sigma2=1.5)
+    assert native.kernel_sum_native(S.copy(), coef.copy(), "rbf", sigma2=1.5) is f
+    g = native.kernel_sum_native(S, coef, "rbf", sigma2=1.6)
+    assert g is not f and float(g([0.1, 0.2, 0.3])) != float(f([0.1, 0.2, 0.3]))
+
+
 def test_native_kernel_sum_propagates_nan_and_rejects_bad_models():
     S = np.ones((3, 2))
     f = native.kernel_sum_native(S, np.ones(3), "rbf", sigma2=1.0)
@@ -90,6 +99,8 @@ def test_native_kernel_sum_propagates_nan_and_rejects_bad_models():
         native.kernel_sum_native(S, np.ones(3), "rbf", sigma2=-1.0)
     with pytest.raises(InputError, match="sigmoid"):
         native.kernel_sum_native(S, np.ones(3), "sigmoid")
+    with pytest.raises(RunError, match="3 support vectors failed"):
+        native.kernel_sum_native(S, np.ones(3), "rbf", sigma2=1.0, cflags=["--no-such-gcc-flag"])
 
 
 def test_native_kernel_sum_is_inlined_into_generated_code(tmp_path):

@@ -28,6 +28,7 @@ Building blocks, each mirroring a numpy implementation of `lsffc_cosim.learning`
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -198,18 +199,34 @@ def kernel_sum_native(support, coef, kernel: str, sigma2: float | None = None, d
     """
     support = np.atleast_2d(np.asarray(support, float))
     src = kernel_sum_source(support, coef, kernel, sigma2, degree, coef0, name)
-    flags = KERNEL_SUM_CFLAGS if cflags is None else cflags
+    flags = list(KERNEL_SUM_CFLAGS if cflags is None else cflags)
+    key = (hashlib.sha256(src.encode()).hexdigest(), tuple(flags))
+    if key in _NATIVE_KERNELS:               # rebuilding a cached FMU of the same model does not recompile
+        return _NATIVE_KERNELS[key]
+    f = _compile_kernel_sum(src, name, flags, support.shape[0])
+    while len(_NATIVE_KERNELS) >= _NATIVE_KERNELS_MAX:
+        _NATIVE_KERNELS.pop(next(iter(_NATIVE_KERNELS)))
+    _NATIVE_KERNELS[key] = f
+    return f
+
+
+#: kernel_sum_native's compiled functions in this process, by (source digest, flags); oldest dropped first
+_NATIVE_KERNELS: dict[tuple, ca.Function] = {}
+_NATIVE_KERNELS_MAX = 16
+
+
+def _compile_kernel_sum(src: str, name: str, flags: list[str], n_support: int) -> ca.Function:
     # the importer reads the source (body to inline) and compiles it at construction; the library it loads lives
     # in the temp directory until the function is released
     with tempfile.TemporaryDirectory(prefix="lsffc-kernel-") as tmp:
         path = Path(tmp) / f"{name}.c"
         path.write_text(src)
         try:
-            importer = ca.Importer(str(path), "shell", {"compiler": "gcc", "flags": list(flags),
+            importer = ca.Importer(str(path), "shell", {"compiler": "gcc", "flags": flags,
                                                         "directory": tempfile.gettempdir() + os.sep})
             return ca.external(name, importer)
         except RuntimeError as e:
-            raise RunError(f"compiling the kernel expansion of {support.shape[0]} support vectors failed "
+            raise RunError(f"compiling the kernel expansion of {n_support} support vectors failed "
                            f"(gcc {' '.join(flags)}; is gcc installed?): {e}") from None
 
 
