@@ -135,3 +135,17 @@ def test_native_rbf_fmu_equals_the_in_process_controller_far_from_the_support_ve
     reg = model.regressor_
     bias_only = float(np.ravel(reg.y_mean_)[0] + np.ravel(reg.y_scale_)[0] * reg.b_)
     assert ref[-1] == pytest.approx(bias_only, abs=1e-12) and abs(ref[0] - bias_only) > 1e-3
+
+
+@pytest.mark.filterwarnings("ignore::lsffc_cosim.learning.inverse.OutOfRangeWarning")  # reference runs
+def test_native_poly_fmu_equals_the_in_process_controller(tmp_path):
+    x = excitation(500, 0.01, 6)
+    v = 40.0 * x + 0.02 * np.gradient(x, DT) + 25.0 * stop_operator(x, 0.002)
+    model = InverseHysteresisModel(n_operators=6, kernel="poly", degree=3, tune=False, solver="dual").fit(x, v, DT)
+    assert model.regressor_.support_vectors_.shape[0] > 100
+    x_des = excitation(2000, 0.0105, 7)
+    fmu = build_feedforward_native_fmu(model, tmp_path / "poly.fmu", fmi=2)
+    res = run_fmu(fmu, {"x_des": x_des}, ["u"], h=DT)
+    ref = controller_outputs(FeedForwardController(model), x_des, "step-first", names=("u",))[:, 0]
+    assert np.ptp(ref) > 0.1
+    assert np.max(np.abs(res["u"] - ref)) <= 1e-9
