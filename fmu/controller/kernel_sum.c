@@ -8,10 +8,12 @@
  * Kernels (lsffc_cosim.learning.kernels): KIND 0 = RBF exp(-|z - s|^2 / (2 sigma2)), with the distance taken as
  * max(|s|^2 - 2 s.z + |z|^2, 0) and |s|^2 precomputed, as the Python model does it; KIND 1 = poly (s.z + coef0)^p.
  *
- * Speed: the work is M x D multiply-adds of s_i.z. Support vectors are row-major (each one contiguous); they are
- * taken four at a time with separate sums over even and odd features, i.e. eight independent accumulation chains
- * that gcc -O2 packs into SSE2 pairs (a single running sum per vector is bound by the add latency). The order of
- * every sum is fixed by this source (no -ffast-math), so any x86_64 compiler and flags give the same bits.
+ * Speed: the work is M x D multiply-adds of s_i.z. Support vectors are row-major (each one contiguous) and taken
+ * eight at a time, each with two partial sums (even and odd features): with GCC/clang on x86_64 one SSE2 register
+ * per support vector, eight independent chains (a single running sum, as CasADi's own loop has, is bound by the
+ * add latency and does not vectorise without -ffast-math); elsewhere, or with -DLSFFC_KERNEL_PLAIN_C, plain C
+ * with the same partial sums. The order of every sum is fixed by this source, so both paths and any optimisation
+ * level give the same bits (tests), and no instruction beyond baseline x86_64 (SSE2) is used.
  * RBF terms whose exponent is below -746 are skipped: exp underflows to exactly 0 there (exp(-745.14) is already
  * below half the smallest subnormal), so the skip is exact. Comparisons are written so that NaN propagates.
  */
