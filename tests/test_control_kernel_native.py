@@ -80,6 +80,19 @@ def test_vector_and_plain_c_paths_give_the_same_bits_at_any_optimisation(kernel,
         assert other == runs[0]
 
 
+def test_large_model_prefetch_path_gives_the_same_bits():
+    """Above 1.5 MiB of support vectors the vector path prefetches the next block: still the plain-C bits."""
+    rng = np.random.default_rng(8)
+    S, coef = rng.standard_normal((1973, 101)), rng.standard_normal(1973)
+    assert -(-1973 // 8) * 8 * 101 > 196608
+    Z = np.vstack([S[5] + 0.1 * rng.standard_normal(101), rng.standard_normal((3, 101))])
+    fast = native.kernel_sum_native(S, coef, "rbf", sigma2=50.0)
+    plain = native.kernel_sum_native(S, coef, "rbf", sigma2=50.0, cflags=["-O2", "-DLSFFC_KERNEL_PLAIN_C"])
+    got = [float(fast(z)) for z in Z]
+    assert got == [float(plain(z)) for z in Z]
+    np.testing.assert_allclose(got, _brute_force(Z, S, coef, "rbf", sigma2=50.0), rtol=1e-12, atol=1e-12)
+
+
 def test_native_kernel_sum_compiles_a_model_once_per_process():
     rng = np.random.default_rng(11)
     S, coef = rng.standard_normal((6, 3)), rng.standard_normal(6)

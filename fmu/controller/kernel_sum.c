@@ -29,6 +29,9 @@
 /*CASADIEXTERNAL @NAME@ inline=1 */
 int @NAME@(const double **arg, double **res, long long int *iw, double *w, int mem) {
   enum { M = @M@, MP = @MP@, D = @D@, KIND = @KIND@, DEGREE = @DEGREE@ };  /* MP: M rounded up to 8 */
+  /* beyond 1.5 MiB of support vectors (more than most x86_64 L2 caches hold) prefetch the next block: FMU step
+   * at 2000 x 102 38 -> 32 us, 3000 x 102 82 -> 62 us; at 1500 x 102 (1.2 MiB, still in a 2 MiB L2) it cost 13% */
+  enum { PREFETCH = MP * D > 196608 };
   static const double sv[MP * D] = {@SV@};  /* s_i = sv[i*D .. i*D+D-1]; rows M..MP-1 are zero */
   static const double sq[MP] = {@SQ@};      /* |s_i|^2 */
   static const double coef[MP] = {@COEF@};
@@ -47,8 +50,12 @@ int @NAME@(const double **arg, double **res, long long int *iw, double *w, int m
     typedef double v2 __attribute__((vector_size(16)));
     const double *r = sv + (long)i * D;
     v2 a0 = {0.0, 0.0}, a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0, zj, s;
+    const int ahead = PREFETCH && i + 8 < MP;
 #define LSFFC_MAC(acc, row) (__builtin_memcpy(&s, r + (row) * D + j, sizeof s), acc += s * zj)
     for (j = 0; j + 2 <= D; j += 2) {
+      if (ahead && (j & 7) == 0) {       /* one cache line of each row of the next block */
+        for (k = 8; k < 16; k++) __builtin_prefetch(r + k * D + j);
+      }
       __builtin_memcpy(&zj, z + j, sizeof zj);
       LSFFC_MAC(a0, 0); LSFFC_MAC(a1, 1); LSFFC_MAC(a2, 2); LSFFC_MAC(a3, 3);
       LSFFC_MAC(a4, 4); LSFFC_MAC(a5, 5); LSFFC_MAC(a6, 6); LSFFC_MAC(a7, 7);
