@@ -6,10 +6,10 @@ sub-folder of ``--out``, and prints where the reports are.
 """
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
+from ..atomic import write_json
 from ..progress import log
 
 
@@ -37,9 +37,7 @@ def _run(args) -> int:
     hybrid = run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm",
                         trials=0, seed=0, out_dir=out / "hybrid", progress=True)
     summary = {"paper_numerical": paper, "hybrid": hybrid, "elapsed_s": round(time.perf_counter() - t0, 1)}
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2))
-    tmp.replace(out / "summary.json")
+    write_json(out / "summary.json", summary)
     print(f"paper study : {out / 'paper-numerical' / 'table3.md'}")
     print(f"hybrid run  : {out / 'hybrid' / 'summary.json'}  J = {hybrid.get('J')}")
     print(f"total       : {summary['elapsed_s']} s")

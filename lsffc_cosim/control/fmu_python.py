@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Callable
 from xml.etree import ElementTree as ET
 
+from ..atomic import replacing
 from ..errors import InputError
 
 CONFIG_NAME = "slave.json"
@@ -230,9 +231,8 @@ def build_slave_fmu(slave_class: str, out: str | os.PathLike, *, fmi: int = 2, p
             sys.modules.pop(script.stem, None)
             if str(script.parent) in sys.path:
                 sys.path.remove(str(script.parent))
-        part = out.with_name(f".{out.name}.part")
-        _finalize(Path(built), part, cfg, fmi)
-        os.replace(part, out)
+        with replacing(out) as part:
+            _finalize(Path(built), part, cfg, fmi)
     return out
 
 

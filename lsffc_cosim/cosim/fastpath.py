@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import os
 import subprocess
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing
 from ..errors import InputError, RunError
 from ..paths import FMU_SRC_DIR, cache_dir
 from .master import PlanBase
@@ -73,13 +73,11 @@ def library() -> ctypes.CDLL:
     src = LOOP_SRC.read_bytes()
     so = cache_dir() / "fastpath" / f"loop-{hashlib.sha256(src).hexdigest()[:16]}.so"
     if not so.is_file():
-        so.parent.mkdir(parents=True, exist_ok=True)
-        part = so.with_name(so.name + f".{os.getpid()}.part")
-        cmd = ["gcc", "-O2", "-std=c99", "-shared", "-fPIC", str(LOOP_SRC), "-o", str(part), "-lm"]
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RunError(f"compiling the fast path failed:\n{' '.join(cmd)}\n{r.stderr[-4000:]}")
-        os.replace(part, so)
+        with replacing(so) as part:
+            cmd = ["gcc", "-O2", "-std=c99", "-shared", "-fPIC", str(LOOP_SRC), "-o", str(part), "-lm"]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            if r.returncode != 0:
+                raise RunError(f"compiling the fast path failed:\n{' '.join(cmd)}\n{r.stderr[-4000:]}")
     lib = ctypes.CDLL(str(so))
     lib.lsffc_fastpath_run.argtypes = [ctypes.POINTER(_CPlan), ctypes.c_long, ctypes.c_long, ctypes.c_int,
                                        ctypes.POINTER(_Fail)]

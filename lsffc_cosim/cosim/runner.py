@@ -1,12 +1,11 @@
 """Run a validated `Scenario` into an output folder: results.csv (streamed), summary.json, optional plot."""
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing, write_json
 from ..errors import RunError
 from ..progress import Progress
 from .results import CSVWriter
@@ -55,9 +54,7 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_suffix(path.suffix + ".part")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
-    os.replace(tmp, path)
+    write_json(path, obj)
 
 
 def plot_results(res, path: Path, title: str = "") -> Path:
@@ -76,8 +73,7 @@ def plot_results(res, path: Path, title: str = "") -> Path:
     if title:
         axes[0, 0].set_title(title)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=110)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
     return path

@@ -24,6 +24,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 from xml.sax.saxutils import escape, quoteattr
 
+from ..atomic import replacing
 from ..errors import InputError
 from ..paths import cache_dir
 from .master import split_name
@@ -133,13 +134,10 @@ def export_ssp(scn: Scenario, out: str | Path, warn=None) -> Path:
   </ssc:Annotations>
 </ssd:SystemStructureDescription>
 """
-    out.parent.mkdir(parents=True, exist_ok=True)
-    part = out.with_name(out.name + ".part")
-    with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+    with replacing(out) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
         for arc, src in files.items():
             z.write(src, arc)
-    part.replace(out)
     for s in slaves.values():
         s.close()
     if natives:

@@ -13,7 +13,6 @@ nothing but gcc; the source is ``fmu/fastpath/dlti_fmu.c``. Built FMUs are cache
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
 import subprocess
 import tempfile
@@ -23,6 +22,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ..atomic import replacing
 from ..errors import RunError
 from ..paths import FMU_SRC_DIR, cache_dir
 
@@ -66,12 +66,10 @@ def build_dlti_fmu(A, B, C, D, out_dir=None, name: str = "dlti", x0=None) -> Pat
             raise RunError(f"building {name}.fmu failed:\n{r.stderr}")
         shutil.copy(SOURCE, tmp / "sources" / "dlti_fmu.c")
         (tmp / "modelDescription.xml").write_text(_model_description(name, guid, A, B, C, D, x0))
-        part = target.with_name(f"{target.name}.{os.getpid()}.part")  # unique: tests may build in parallel
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+        with replacing(target) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             for f in sorted(tmp.rglob("*")):
                 if f.is_file():
                     z.write(f, f.relative_to(tmp).as_posix())
-        part.replace(target)
     return target
 
 

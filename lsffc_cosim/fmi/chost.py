@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing
 from ..errors import InputError, RunError
 from ..paths import FMU_SRC_DIR, cache_dir
 
@@ -42,13 +43,11 @@ def host_binary() -> Path:
     src = HOST_SRC.read_bytes()
     exe = cache_dir() / "host" / f"fmi2_host-{hashlib.sha256(src).hexdigest()[:16]}"
     if not exe.is_file():
-        exe.parent.mkdir(parents=True, exist_ok=True)
-        part = exe.with_name(exe.name + f".{os.getpid()}.part")
-        cmd = ["gcc", "-O2", "-std=c99", f"-I{fmi_header_dir()}", str(HOST_SRC), "-o", str(part), "-ldl"]
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RunError(f"compiling the C host failed:\n{' '.join(cmd)}\n{r.stderr[-4000:]}")
-        os.replace(part, exe)
+        with replacing(exe) as part:
+            cmd = ["gcc", "-O2", "-std=c99", f"-I{fmi_header_dir()}", str(HOST_SRC), "-o", str(part), "-ldl"]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            if r.returncode != 0:
+                raise RunError(f"compiling the C host failed:\n{' '.join(cmd)}\n{r.stderr[-4000:]}")
     return exe
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from ..atomic import replacing
 from ..errors import RunError
 from ..paths import FMU_SRC_DIR, cache_dir
 from . import fmi2, fmi3
@@ -200,21 +201,16 @@ def export_fmu(spec: ModelSpec, fmi: int = 2, out: str | os.PathLike | None = No
             r = subprocess.run(cmd, capture_output=True, text=True)
             if r.returncode != 0:
                 raise RunError(f"compiling FMU {spec.name!r} failed:\n{' '.join(cmd)}\n{r.stderr[-4000:]}")
-            target.parent.mkdir(parents=True, exist_ok=True)
-            part = target.with_name(target.name + f".{os.getpid()}.part")
-            with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            with replacing(target) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr("modelDescription.xml", md)
                 z.write(binary, f"binaries/{PLATFORM[fmi]}/{spec.name}.so")
                 for f in sorted(src.iterdir()):
                     z.write(f, f"sources/{f.name}")
-            os.replace(part, target)
     if out is None:
         return target
     out = Path(out)
     if out.is_dir():
         out = out / f"{spec.name}.fmu"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    part = out.with_name(out.name + f".{os.getpid()}.part")
-    shutil.copy(target, part)
-    os.replace(part, out)
+    with replacing(out) as part:
+        shutil.copy(target, part)
     return out

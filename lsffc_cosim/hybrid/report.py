@@ -2,18 +2,14 @@
 from __future__ import annotations
 
 import csv
-import os
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing, write_text
 from .criteria import J_UNITS
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def j_table(rows: dict[str, dict | None]) -> str:
@@ -91,15 +87,13 @@ def write_plots(run, out: Path) -> list[str]:
 def write_trials_csv(trials: list[dict], path: Path) -> None:
     keys = list(J_UNITS)
     pkeys = sorted({k for r in trials for k in (r.get("perturbation") or {})})
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with replacing(path) as tmp, tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["index", "seed", *pkeys, "stable", *keys])
         for r in trials:
             J = r.get("J") or {}
             w.writerow([r["index"], r["seed"], *[repr((r.get("perturbation") or {}).get(k)) for k in pkeys],
                         int(bool(r["stable"])), *[repr(J[k]) if k in J else "" for k in keys]])
-    os.replace(tmp, path)
 
 
 def write_report(summary: dict, run, out: Path, trials: list[dict]) -> None:
@@ -134,4 +128,4 @@ def write_report(summary: dict, run, out: Path, trials: list[dict]) -> None:
     if t:
         lines += ["", f"Wall time of the nominal run: {t.get('wall_s', 0):.2f} s, {t.get('us_per_step', 0):.1f} "
                       f"us per step, {t.get('realtime_factor', 0):.1f}x faster than real time."]
-    _atomic_text(out / "report.md", "\n".join(lines) + "\n")
+    write_text(out / "report.md", "\n".join(lines) + "\n")

@@ -8,13 +8,13 @@ Files are written atomically (temporary file, then rename); the summary is rewri
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing, write_json
 from ..errors import InputError
 from ..progress import Progress, log
 from .robustness import aggregate, run_trials
@@ -22,9 +22,7 @@ from .scenario import CONTROLLERS, HybridSetup, simulate
 
 
 def _atomic_json(path: Path, data) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_jsonable))
-    os.replace(tmp, path)
+    write_json(path, data, default=_jsonable)
 
 
 def _jsonable(o):
@@ -130,9 +128,8 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                    "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},
     }
     if run.stable:
-        tmp = out / "nominal.npz.tmp.npz"
-        np.savez(tmp, time=run.time, ag=run.ag, x_ref=run.x_ref, **run.signals)
-        os.replace(tmp, out / "nominal.npz")
+        with replacing(out / "nominal.npz") as tmp:
+            np.savez(tmp, time=run.time, ag=run.ag, x_ref=run.x_ref, **run.signals)
     summary["stable_fraction"] = 1.0 if run.stable else 0.0
     _atomic_json(out / "summary.json", summary)
 

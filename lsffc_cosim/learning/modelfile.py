@@ -43,12 +43,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+from ..atomic import replacing
 
 FORMAT = "lsffc-cosim-model"
 FORMAT_VERSION = 1
@@ -82,16 +81,8 @@ def save_model(path, kind: str, model: dict, arrays: dict[str, np.ndarray]) -> P
             "model": model}
     text = json.dumps(meta, indent=1, sort_keys=True, allow_nan=False)
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, __meta__=np.array(text), __meta_sha256__=np.array(digest), **clean)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with replacing(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, __meta__=np.array(text), __meta_sha256__=np.array(digest), **clean)
     return path
 
 

@@ -34,9 +34,7 @@ at 1 Hz; Data #20 = 40 mm at 3 Hz, the only amplitudes run at 3 Hz); we follow t
 """
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -44,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing, write_json, write_text
 from ..errors import InputError
 from ..progress import Progress, log
 from . import filtering
@@ -449,9 +448,7 @@ def _sensitivity(model_info, rows) -> dict:
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(_jsonable(obj), indent=2))
-    os.replace(tmp, path)
+    write_json(path, _jsonable(obj))
 
 
 def _jsonable(obj):
@@ -490,7 +487,7 @@ def _write_tables(out: Path, summary: dict) -> None:
     buf = [",".join(CSV_COLUMNS)]
     for r in rows:
         buf.append(",".join("" if r.get(c) is None else str(r.get(c)) for c in CSV_COLUMNS))
-    _write_text(out / "table7.csv", "\n".join(buf) + "\n")
+    write_text(out / "table7.csv", "\n".join(buf) + "\n")
 
     ff = any("ff_max_steady_ne_pct" in r for r in rows)
     md = ["# Table 7 (paper section 4.3): normalized errors of the trained models", "",
@@ -575,13 +572,9 @@ def _write_tables(out: Path, summary: dict) -> None:
     if summary["skipped_models"]:
         md += ["", f"Not trained (training logs missing): Models {', '.join(map(str, summary['skipped_models']))}."]
     md += ["", f"Runtime: {summary['elapsed_s']:.1f} s before the figures (total in summary.json).", ""]
-    _write_text(out / "table7.md", "\n".join(md))
+    write_text(out / "table7.md", "\n".join(md))
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _steady_slice(r: Record, cycles: float = 3.0) -> slice:
@@ -591,9 +584,8 @@ def _steady_slice(r: Record, cycles: float = 3.0) -> slice:
 
 
 def _save(fig, path: Path) -> None:
-    tmp = path.with_name(path.stem + f".tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def _write_figures(out: Path, summary, records, predictions, progress) -> list[str]:

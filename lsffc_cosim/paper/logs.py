@@ -46,12 +46,12 @@ Every problem raises `InputError` naming the file, the line (and data row) and t
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replacing
 from ..errors import InputError
 
 MAGIC = "# lsffc-cosim rig log 1"
@@ -288,11 +288,9 @@ def write_log(path, log: RigLog) -> Path:
         header.append(f"# {key} = {_format_meta(value)}")
     header.append(",".join(names))
     header.append(",".join(units))
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+    with replacing(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
         fh.write("\n".join(header) + "\n")
         np.savetxt(fh, np.column_stack(arrays), fmt=fmts, delimiter=",")
-    os.replace(tmp, path)
     return path
 
 

@@ -9,22 +9,15 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 from typing import Iterable, Mapping
 
 import numpy as np
+from ..atomic import write_bytes, write_text
 
 
 def write_atomic(path: Path, data: str | bytes) -> Path:
-    path = Path(path)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    if isinstance(data, str):
-        tmp.write_text(data, encoding="utf-8")
-    else:
-        tmp.write_bytes(data)
-    tmp.replace(path)
-    return path
+    return write_text(path, data) if isinstance(data, str) else write_bytes(path, data)
 
 
 def _fmt(v, digits: int = 3) -> str:
