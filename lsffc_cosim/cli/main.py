@@ -31,6 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="lsffc-cosim",
         description="LS-SVM feed-forward control of servo-hydraulic actuators on FMI co-simulation.",
     )
+    from .. import __version__
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
