@@ -24,7 +24,7 @@ class Progress:
         self._t0 = time.perf_counter()
         self._last = None
         self._width = 0
-        self._final = None       # the text of the last line if it already showed 100 %
+        self._final = None       # the note of the last line if that line already showed 100 %
         isatty = getattr(self.stream, "isatty", None)
         self._tty = bool(isatty and isatty())
 
@@ -51,8 +51,7 @@ class Progress:
 
     def close(self, extra: str = "") -> None:
         if self.enabled:
-            self._last = None if self._tty else self._last
-            self.update(self.total, extra)
+            self.update(self.total, extra)      # done == total always draws (no rate limit)
             if self._tty:
                 self.stream.write("\n")
             self.stream.flush()

@@ -35,7 +35,7 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
         bar.close("failed")
         summary.update(status="failed" if isinstance(exc, RunError) else "interrupted", error=str(exc),
                        rows_written=getattr(exc, "rows_written", None))
-        _write_json(out / "summary.json", summary)
+        write_json(out / "summary.json", summary)
         raise
     bar.close()
     st = res.stats
@@ -46,15 +46,11 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
             summary[k] = st[k]
     summary["variables"] = {n: {"min": float(np.min(res[n])), "max": float(np.max(res[n])),
                                 "final": float(res[n][-1])} for n in res.names}
-    _write_json(out / "summary.json", summary)
+    write_json(out / "summary.json", summary)
     if plot:
         summary["plot"] = str(plot_results(res, out / "results.png", title=scn.path.name))
-        _write_json(out / "summary.json", summary)
+        write_json(out / "summary.json", summary)
     return summary
-
-
-def _write_json(path: Path, obj) -> None:
-    write_json(path, obj)
 
 
 def plot_results(res, path: Path, title: str = "") -> Path:

@@ -10,8 +10,6 @@ from ..atomic import replacing, write_text
 from .criteria import J_UNITS
 
 
-
-
 def j_table(rows: dict[str, dict | None]) -> str:
     keys = list(J_UNITS)
     head = "| run | " + " | ".join(f"{k} ({J_UNITS[k]})" for k in keys) + " |\n"

@@ -169,18 +169,13 @@ def _ridge_with_bias_qr(F_chunks, Y_chunks, p: int, gamma: float):
     Returns (w, b, rcond) with rcond the reciprocal 1-norm condition estimate of R (the solve's relative error
     bound is about eps / rcond, where the normal equations' is eps / rcond^2).
     """
-    Y0 = next(Y_chunks)
-    m = Y0.shape[1]
-    Rt = np.zeros((p, p + 1 + m))
-    Rt[:, :p] = np.eye(p) / np.sqrt(gamma)
-    F, Yc = next(F_chunks), Y0
-    while True:
+    Rt = None
+    for F, Yc in zip(F_chunks, Y_chunks):
+        if Rt is None:          # the regularisation rows [I/sqrt(gamma), 0 | 0]
+            Rt = np.zeros((p, p + 1 + Yc.shape[1]))
+            Rt[:, :p] = np.eye(p) / np.sqrt(gamma)
         block = np.hstack([F, np.ones((F.shape[0], 1)), Yc])
         Rt = sla.qr(np.vstack([Rt, block]), mode="r", overwrite_a=True, check_finite=False)[0][:p + 1]
-        try:
-            F, Yc = next(F_chunks), next(Y_chunks)
-        except StopIteration:
-            break
     R = np.triu(Rt[:, :p + 1])
     sol = sla.solve_triangular(R, Rt[:, p + 1:], check_finite=False)
     rcond = float(sla.lapack.dtrcon(R, norm="1", uplo="U")[0])

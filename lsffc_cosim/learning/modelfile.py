@@ -47,6 +47,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+
 from ..atomic import replacing
 
 FORMAT = "lsffc-cosim-model"

@@ -575,8 +575,6 @@ def _write_tables(out: Path, summary: dict) -> None:
     write_text(out / "table7.md", "\n".join(md))
 
 
-
-
 def _steady_slice(r: Record, cycles: float = 3.0) -> slice:
     fs = r.log.sample_rate_hz
     a = int(round(STEADY_SKIP_CYCLES * fs / r.frequency_hz))

@@ -7,17 +7,13 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from pathlib import Path
 from typing import Iterable, Mapping
 
 import numpy as np
-from ..atomic import write_bytes, write_text
 
-
-def write_atomic(path: Path, data: str | bytes) -> Path:
-    return write_text(path, data) if isinstance(data, str) else write_bytes(path, data)
+from ..atomic import write_bytes, write_json, write_text
 
 
 def _fmt(v, digits: int = 3) -> str:
@@ -53,7 +49,7 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         w.writerow([r.get(k, "") if k in ("model", "test") else _csv_num(r.get(k)) for k, _ in cols])
     for m, mv in means.items():
         w.writerow([m, "mean"] + [_csv_num(mv.get(k)) for k, _ in cols[2:]])
-    csv_path = write_atomic(out_dir / "table3.csv", buf.getvalue())
+    csv_path = write_text(out_dir / "table3.csv", buf.getvalue())
 
     lines = ["# Table 3 (reproduction): maximum steady-state normalized error (%)", ""]
     cfg = summary.get("config", {})
@@ -129,7 +125,7 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         lines.append("")
     if "elapsed_s" in summary:
         lines.append(f"Run time: {summary['elapsed_s']:.1f} s.")
-    md_path = write_atomic(out_dir / "table3.md", "\n".join(lines) + "\n")
+    md_path = write_text(out_dir / "table3.md", "\n".join(lines) + "\n")
     return md_path, csv_path
 
 
@@ -143,11 +139,11 @@ def write_arrays(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:
     """Plain-array NPZ (readable with ``allow_pickle=False``), written atomically."""
     buf = io.BytesIO()
     np.savez_compressed(buf, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
-    return write_atomic(Path(path), buf.getvalue())
+    return write_bytes(path, buf.getvalue())
 
 
 def write_summary(out_dir: Path, summary: Mapping) -> Path:
-    return write_atomic(Path(out_dir) / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n")
+    return write_json(Path(out_dir) / "summary.json", _jsonable(summary))
 
 
 def _jsonable(v):
@@ -198,4 +194,4 @@ def plot_ne_figure(path: Path, title: str, panels: list[dict]) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
-    return write_atomic(Path(path), buf.getvalue())
+    return write_bytes(path, buf.getvalue())
