@@ -39,6 +39,8 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+
 from ..cosim.slave import Slave
 from ..errors import InputError
 
@@ -261,3 +263,51 @@ class FeedForwardController(Slave):
         # outputs held after a step are part of the state (in `values`); otherwise recompute them
         self._dirty = internal.get("dirty", True)
         self._peeked = False              # the model's state holds no pending sample
+
+
+def planned_command(model, x_des, h: float | None = None, *, t=None, clamp: bool = False, u_min: float = -1e9,
+                    u_max: float = 1e9, name: str = "lssvm-feedforward"):
+    """(u, notes): the command sequence a `FeedForwardController` (``preview`` off) puts out when a master
+    driving ``x_des`` as an external input steps it at ``h`` (default: the model's ``dt_``) -- computed in one batch.
+
+    The controller's output at sample k depends only on x_des[0..k] (no plant signal enters it), so in an open-loop
+    feed-forward run, or where the command is only added to a feedback loop's output, the whole sequence can be
+    computed up front and played into the plant through the master as an input signal. ``u`` equals the
+    streaming controller's output bit for bit (``predict(exact=True)`` evaluates each row with the code ``peek``
+    uses); ``notes`` are the warnings the controller would have given (``on_warning`` messages: one per excursion
+    outside the training range, and a step ``h`` different from the model's sample time). ``t``: the sample
+    times for the messages (default k h).
+    """
+    check_model(model, name)
+    x = np.asarray(x_des, dtype=float).ravel()
+    if x.size == 0:
+        raise InputError(f"{name}: x_des is empty")
+    if not np.all(np.isfinite(x)):
+        k = int(np.argmin(np.isfinite(x)))
+        raise InputError(f"{name}: input x_des = {x[k]} is not finite")
+    u_min, u_max = float(u_min), float(u_max)
+    if math.isnan(u_min) or math.isnan(u_max) or u_min > u_max:
+        raise InputError(f"{name}: u_min ({u_min}) must not be greater than u_max ({u_max})")
+    m = copy.copy(model)                 # its own range-warning flag, as the controller's private copy
+    dt = float(m.dt_)
+    h = dt if h is None else float(h)
+    tt = h * np.arange(x.size) if t is None else np.asarray(t, dtype=float).ravel()
+    lo, hi = (float(v) for v in m.x_range_)
+    tol = RANGE_RTOL * max(1.0, hi - lo)
+    out = (x < lo - tol) | (x > hi + tol)
+    xm = np.where(out, np.clip(x, lo, hi), x) if clamp else x
+    with warnings.catch_warnings():      # reported as notes (once per excursion) instead
+        warnings.simplefilter("ignore")
+        v = np.asarray(m.predict(xm, dt, exact=True), dtype=float)
+    u = np.minimum(np.maximum(v, u_min), u_max)
+    notes: list[str] = []
+    what = "clamped to it" if clamp else "the model extrapolates"
+    starts = np.flatnonzero(out & ~np.concatenate(([False], out[:-1])))
+    for k in starts:
+        notes.append(f"{name}: x_des = {x[k]:.6g} m at t = {tt[k]:.6g} s is outside the training range "
+                     f"[{lo:.6g}, {hi:.6g}] m; {what}")
+    if abs(h - dt) > 1e-9 * dt:      # given at the first step, after that step's range warning
+        notes.insert(1 if starts.size and starts[0] == 0 else 0,
+                     f"{name}: communication step {h:g} s differs from the model's sample time {dt:g} s; the "
+                     "features (derivative, stop-operator memory) are those of one training sample per step")
+    return u, notes

@@ -143,11 +143,19 @@ def quick_config() -> StudyConfig:
 # -- co-simulation runs ----------------------------------------------------------------------------------
 
 class Runner:
-    """Runs the three loops of Fig. 5/7 through the master with a fresh plant FMU slave per run."""
+    """Runs the loops of Fig. 5/7 through the master with a fresh plant FMU slave per run.
 
-    def __init__(self, fmu_path: Path, dt: float):
+    Every run goes through `cosim.master.Master` and the plant FMU, on the compiled fast path where every component
+    has a native form (the plant FMU, `FeedbackCorrection`; the PIDF slave runs in Python). A feed-forward
+    controller's command depends on x_ref only, so by default (``streaming=False``) it is computed in one batch
+    (`control.feedforward.planned_command`, equal to the streaming `FeedForwardController` bit for bit) and
+    played into the loop as an input signal; ``streaming=True`` runs the controller slave step by step instead.
+    """
+
+    def __init__(self, fmu_path: Path, dt: float, streaming: bool = False):
         self.fmu_path = Path(fmu_path)
         self.dt = float(dt)
+        self.streaming = bool(streaming)
 
     def _plant(self):
         from ..cosim.fmu_slave import FMUSlave
@@ -157,7 +165,7 @@ class Runner:
     def _run(self, slaves, connections, stop, inputs, record):
         from ..cosim.master import Master
 
-        master = Master(slaves, connections, self.dt)
+        master = Master(slaves, connections, self.dt, fastpath="auto")
         try:
             res = master.run(stop, inputs=inputs, record=record)
         finally:
@@ -180,11 +188,35 @@ class Runner:
         tt, rec = self._run(slaves, conns, t[-1], {"pidf.x_ref": x_ref}, ["plant.x", "pidf.u"])
         return _check_grid(t, tt, rec["plant.x"], "PIDF run"), rec["pidf.u"]
 
+    def p_loop(self, t: np.ndarray, r: np.ndarray, kp: float, u_ff: np.ndarray | None = None):
+        """(x, u): the plant with the proportional loop u = u_ff + kp (r - x) closed (u_ff = 0 if None)."""
+        from ..control.feedback_correction import FeedbackCorrection
+
+        slaves = {"p": FeedbackCorrection("p", parameters={"kp": float(kp), "ki": 0.0, "dt": self.dt}),
+                  "plant": self._plant()}
+        conns = [("plant.x", "p.x_m"), ("p.u", "plant.u_valve")]
+        inputs = {"p.x_t": r, "p.u_ff": np.zeros_like(r) if u_ff is None else u_ff}
+        tt, rec = self._run(slaves, conns, t[-1], inputs, ["plant.x", "p.u"])
+        return _check_grid(t, tt, rec["plant.x"], "P-loop run"), rec["p.u"]
+
     def feedforward(self, model, t: np.ndarray, x_ref: np.ndarray, kp: float | None = None):
-        """Predicted voltage -> plant, through the FeedForwardController slave (input x_des, output u); with
-        ``kp`` a proportional loop closes around it: u = u_ff + kp (x_ref - x) (the 2-DOF structure of a rig whose
-        inner P loop stays on). Returns (x, u, notes): ``notes`` are the controller's warnings (x_des outside the
+        """Predicted voltage -> plant (the feed-forward controller's command for x_des = x_ref); with ``kp`` a
+        proportional loop closes around it: u = u_ff + kp (x_ref - x) (the 2-DOF structure of a rig whose inner
+        P loop stays on). Returns (x, u, notes): ``notes`` are the controller's warnings (x_des outside the
         training range)."""
+        if self.streaming:
+            return self._feedforward_streaming(model, t, x_ref, kp)
+        from ..control.feedforward import planned_command
+
+        u_ff, notes = planned_command(model, x_ref, self.dt, t=t, name="ff")
+        if kp is not None:
+            return (*self.p_loop(t, x_ref, kp, u_ff=u_ff), notes)
+        tt, rec = self._run({"plant": self._plant()}, [], t[-1], {"plant.u_valve": u_ff},
+                            ["plant.x", "plant.u_valve"])
+        return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), rec["plant.u_valve"], notes
+
+    def _feedforward_streaming(self, model, t, x_ref, kp):
+        """`feedforward` with the `FeedForwardController` slave stepped by the master (input x_des, output u)."""
         from ..control.feedforward import FeedForwardController
 
         notes: list[str] = []
