@@ -94,3 +94,17 @@ def test_p_loop_is_the_proportional_loop_written_out(fmu):
     plant.close()
     np.testing.assert_allclose(x_run, x, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(u_run, kp * (r - x), rtol=1e-12, atol=1e-12)
+
+
+def test_closed_loop_feedforward_batch_equals_streaming(models, fmu):
+    """r = model(x_des) into u = kp (r - x): batch reference vs the controller slave wired to the loop's x_t."""
+    t, x, _ = _record(n=1000, amp=0.01, seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        x_s, r_s, n_s = Runner(fmu, DT, streaming=True).feedforward_on_closed_loop(models["linear"], t, x, 1000.0)
+        x_b, r_b, n_b = Runner(fmu, DT).feedforward_on_closed_loop(models["linear"], t, x, 1000.0)
+    assert n_s == n_b
+    np.testing.assert_allclose(r_b, r_s, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(x_b, x_s, rtol=1e-12, atol=1e-15 * np.max(np.abs(x_s)))
+    # and the loop really ran on r: the P loop alone on the same r gives the same x
+    np.testing.assert_array_equal(Runner(fmu, DT).p_loop(t, r_b, 1000.0)[0], x_b)

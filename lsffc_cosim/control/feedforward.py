@@ -266,7 +266,7 @@ class FeedForwardController(Slave):
 
 
 def planned_command(model, x_des, h: float | None = None, *, t=None, clamp: bool = False, u_min: float = -1e9,
-                    u_max: float = 1e9, name: str = "lssvm-feedforward"):
+                    u_max: float = 1e9, name: str = "lssvm-feedforward", exact: bool = True):
     """(u, notes): the command sequence a `FeedForwardController` (``preview`` off) puts out when a master
     driving ``x_des`` as an external input steps it at ``h`` (default: the model's ``dt_``) -- computed in one batch.
 
@@ -274,7 +274,8 @@ def planned_command(model, x_des, h: float | None = None, *, t=None, clamp: bool
     feed-forward run, or where the command is only added to a feedback loop's output, the whole sequence can be
     computed up front and played into the plant through the master as an input signal. ``u`` equals the
     streaming controller's output bit for bit (``predict(exact=True)`` evaluates each row with the code ``peek``
-    uses); ``notes`` are the warnings the controller would have given (``on_warning`` messages: one per excursion
+    uses); ``exact=False`` evaluates the rows in blocked matrix products (equal to round-off, about 1e-15
+    relative, and for a kernel model with thousands of support vectors some 50x faster); ``notes`` are the warnings the controller would have given (``on_warning`` messages: one per excursion
     outside the training range, and a step ``h`` different from the model's sample time). ``t``: the sample
     times for the messages (default k h).
     """
@@ -298,7 +299,7 @@ def planned_command(model, x_des, h: float | None = None, *, t=None, clamp: bool
     xm = np.where(out, np.clip(x, lo, hi), x) if clamp else x
     with warnings.catch_warnings():      # reported as notes (once per excursion) instead
         warnings.simplefilter("ignore")
-        v = np.asarray(m.predict(xm, dt, exact=True), dtype=float)
+        v = np.asarray(m.predict(xm, dt, exact=exact), dtype=float)
     u = np.minimum(np.maximum(v, u_min), u_max)
     notes: list[str] = []
     what = "clamped to it" if clamp else "the model extrapolates"

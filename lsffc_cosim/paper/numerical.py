@@ -39,6 +39,7 @@ Summary schema (``summary.json``)::
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -90,6 +91,15 @@ LINEAR_FEEDFORWARD = "linear-lags5"
 PAPER_VARIANT = "paper"
 #: "auto": the variant with the lowest training-data criterion (see `select_best_variant`); or a variant name
 BEST_VARIANT = "auto"
+#: Variants also fitted as inverses of the plant with its P loop closed (x -> the loop's reference r; applied
+#: r = f(x_des)); the best of them is chosen on training data only, as for the open-loop variants
+CLOSEDLOOP_VARIANTS = ("linear-lags5", "paper", "linear-fig4-lags5")
+CLOSEDLOOP_DESCRIPTION = (
+    "feed-forward on the closed inner loop: the plant with its P loop closed (u = kp (r - x), the set's kp) is "
+    "driven by the training references r = x_ref; each variant learns the inverse x -> r of that closed loop from "
+    "the measured x; applied, r = f(x_des) is the reference fed into the same closed loop. The closed loop is "
+    "not an integrator, so a bias of the model gives a bounded offset instead of a drift (the configuration of "
+    "hybrid-simulation compensators around a PID-controlled actuator)")
 
 
 @dataclass
@@ -109,6 +119,11 @@ class StudyConfig:
     #: factor on every protocol voltage: a number, or "auto" (`working_range_scale`); None: 1 for the paper's
     #: plant (sharghi2020, Table 1 as published), "auto" for any other set
     voltage_scale: float | str | None = None
+    #: variants fitted on the closed inner loop as well; None: those of `CLOSEDLOOP_VARIANTS` among ``variants``;
+    #: () for none
+    closedloop_variants: tuple | None = None
+    #: worker processes for the fits and runs (None: min(2, CPU count)); the results do not depend on it
+    jobs: int | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -123,6 +138,7 @@ class StudyConfig:
                 "steady_start_s": self.untrained.skip_cycles * self.untrained.period},
             "models": {m: {"train": list(s.train), "test": list(s.test)} for m, s in self.models.items()},
             "seed": self.seed, "voltage_scale": self.voltage_scale,
+            "closedloop_variants": None if self.closedloop_variants is None else list(self.closedloop_variants),
         }
 
 
@@ -148,8 +164,9 @@ class Runner:
     Every run goes through `cosim.master.Master` and the plant FMU, on the compiled fast path where every component
     has a native form (the plant FMU, `FeedbackCorrection`; the PIDF slave runs in Python). A feed-forward
     controller's command depends on x_ref only, so by default (``streaming=False``) it is computed in one batch
-    (`control.feedforward.planned_command`, equal to the streaming `FeedForwardController` bit for bit) and
-    played into the loop as an input signal; ``streaming=True`` runs the controller slave step by step instead.
+    (`control.feedforward.planned_command` in blocked matrix products: the streaming `FeedForwardController`'s
+    command to round-off, ~1e-15 relative) and played into the loop as an input signal; ``streaming=True`` runs
+    the controller slave step by step instead.
     """
 
     def __init__(self, fmu_path: Path, dt: float, streaming: bool = False):
@@ -208,12 +225,33 @@ class Runner:
             return self._feedforward_streaming(model, t, x_ref, kp)
         from ..control.feedforward import planned_command
 
-        u_ff, notes = planned_command(model, x_ref, self.dt, t=t, name="ff")
+        u_ff, notes = planned_command(model, x_ref, self.dt, t=t, name="ff", exact=False)
         if kp is not None:
             return (*self.p_loop(t, x_ref, kp, u_ff=u_ff), notes)
         tt, rec = self._run({"plant": self._plant()}, [], t[-1], {"plant.u_valve": u_ff},
                             ["plant.x", "plant.u_valve"])
         return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), rec["plant.u_valve"], notes
+
+    def feedforward_on_closed_loop(self, model, t: np.ndarray, x_des: np.ndarray, kp: float):
+        """(x, r, notes): a closed-loop inverse model (x -> the P loop's reference) as feed-forward on the closed
+        loop: r = model(x_des) is the reference of u = kp (r - x)."""
+        if self.streaming:
+            from ..control.feedback_correction import FeedbackCorrection
+            from ..control.feedforward import FeedForwardController
+
+            notes: list[str] = []
+            ff = FeedForwardController(model, name="ff")
+            ff.on_warning = notes.append
+            slaves = {"ff": ff, "plant": self._plant(),
+                      "p": FeedbackCorrection("p", parameters={"kp": float(kp), "ki": 0.0, "dt": self.dt})}
+            conns = [("ff.u", "p.x_t"), ("plant.x", "p.x_m"), ("p.u", "plant.u_valve")]
+            tt, rec = self._run(slaves, conns, t[-1], {"ff.x_des": x_des, "p.u_ff": np.zeros_like(x_des)},
+                                ["plant.x", "ff.u"])
+            return _check_grid(t, tt, rec["plant.x"], "closed-loop feed-forward run"), rec["ff.u"], notes
+        from ..control.feedforward import planned_command
+
+        r, notes = planned_command(model, x_des, self.dt, t=t, name="ff", exact=False)
+        return self.p_loop(t, r, kp)[0], r, notes
 
     def _feedforward_streaming(self, model, t, x_ref, kp):
         """`feedforward` with the `FeedForwardController` slave stepped by the master (input x_des, output u)."""
@@ -380,12 +418,88 @@ def _ne_metrics(protocol: Protocol, t, x_ref, x):
     return max_steady_ne_pct(t, x_ref, x, protocol.period, protocol.skip_cycles)
 
 
-def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None,
-                        plant=None, variant: str | None = None, voltage_scale=None) -> dict:
-    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
-    the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
-    the configuration's plant."""
-    t_start = time.perf_counter()
+# -- work units (top-level functions: they run inline or in worker processes, with the same results) -----------
+
+def _pidf_unit(fmu: str, dt: float, plant_ss, train_refs, max_evaluations: int, runs) -> dict:
+    """Tune the PIDF on the training references (ITAE, linearised plant), then run it on every (key, t, x_ref)."""
+    from ..control.pidf import tune_pidf
+
+    t0 = time.perf_counter()
+    tuning = tune_pidf(plant_ss, train_refs, dt, max_evaluations=max_evaluations)
+    t1 = time.perf_counter()
+    runner = Runner(fmu, dt)
+    x = {key: runner.pid(tuning.parameters, t, x_ref)[0] for key, t, x_ref in runs}
+    return {"tuning": tuning, "x": x, "timings": {"pidf_tuning_s": t1 - t0, "pid_runs_s": time.perf_counter() - t1}}
+
+
+def _lssvm_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, verbose: bool, runs,
+                closed_loop_kp: float | None = None) -> dict:
+    """Fit one inverse model on ``segments`` [(input, target), ...] and run it on every (key, t, x_des).
+
+    Open loop (``closed_loop_kp`` None): the model maps x -> valve voltage, its command drives the plant.
+    On the closed loop: the model maps x -> the reference r of the plant's P loop, u = kp (r - x)."""
+    t0 = time.perf_counter()
+    model = _fit_model(kwargs, segments, dt, seed, verbose=verbose)
+    t1 = time.perf_counter()
+    runner = Runner(fmu, dt)
+    out: dict = {}
+    for key, t, x_des in runs:
+        if closed_loop_kp is None:
+            out[key] = runner.feedforward(model, t, x_des)
+        else:
+            out[key] = runner.feedforward_on_closed_loop(model, t, x_des, closed_loop_kp)
+    info = {"tuning": getattr(model, "tuning_", None), "solver": getattr(model.regressor_, "solver_", None),
+            "n_features": len(getattr(model, "feature_names_", []) or [])}
+    return {"info": info, "runs": out, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
+
+
+def _p_loop_unit(fmu: str, dt: float, kp: float, runs) -> dict:
+    """The plant's P loop on every (key, t, r, u_ff): x."""
+    runner = Runner(fmu, dt)
+    return {key: runner.p_loop(t, r, kp, u_ff=u_ff)[0] for key, t, r, u_ff in runs}
+
+
+class _Pool:
+    """Runs work units inline (``jobs`` 1) or on worker processes (spawned: no inherited FMU instances or BLAS
+    threads); results are collected by key, so they do not depend on the order the units finish in."""
+
+    def __init__(self, jobs: int):
+        self.jobs = int(jobs)
+        self._ex = None
+        if self.jobs > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._ex = ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, fn, *args):
+        if self._ex is None:
+            from concurrent.futures import Future
+
+            f: Future = Future()
+            try:
+                f.set_result(fn(*args))
+            except BaseException as exc:   # re-raised by result(), as a worker's exception is
+                f.set_exception(exc)
+            return f
+        return self._ex.submit(fn, *args)
+
+    def close(self):
+        if self._ex is not None:
+            self._ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _jobs(cfg: StudyConfig) -> int:
+    if cfg.jobs is None:
+        return max(1, min(2, os.cpu_count() or 1))
+    if isinstance(cfg.jobs, bool) or not isinstance(cfg.jobs, int) or cfg.jobs < 1:
+        raise InputError(f"jobs must be a whole number >= 1, got {cfg.jobs!r}")
+    return cfg.jobs
+
+
+# -- the study, step by step -----------------------------------------------------------------------------------
+
+def _study_config(quick, config, plant, variant, voltage_scale) -> StudyConfig:
     cfg = config or (quick_config() if quick else StudyConfig())
     if plant is not None:
         cfg = replace(cfg, plant=str(plant))
@@ -394,6 +508,20 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     if voltage_scale is not None:
         cfg = replace(cfg, voltage_scale=voltage_scale)
     check_plant(cfg.plant, cfg.plant_variant)
+    if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
+        raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
+                         f"{sorted(cfg.variants)}")
+    if cfg.closedloop_variants is None:
+        cfg = replace(cfg, closedloop_variants=tuple(v for v in CLOSEDLOOP_VARIANTS if v in cfg.variants))
+    unknown = [v for v in cfg.closedloop_variants if v not in cfg.variants]
+    if unknown:
+        raise InputError(f"closedloop_variants {unknown} are not among the variants {sorted(cfg.variants)}")
+    cfg = replace(cfg, closedloop_variants=tuple(cfg.closedloop_variants))
+    _jobs(cfg)
+    return cfg
+
+
+def _output_folder(out_dir) -> Path:
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
@@ -401,9 +529,47 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
-        raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
-                         f"{sorted(cfg.variants)}")
+    return out
+
+
+def _reference_data(runner: Runner, cfg: StudyConfig, say) -> tuple[dict, tuple | None]:
+    """Step 1: every protocol the models use, and the untrained excitation, open loop through the plant FMU."""
+    needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
+    data = {}
+    for i, n in enumerate(needed):
+        p = cfg.protocols[n]
+        say(f"step 1/4 open-loop reference {p.label} ({p.equation}, {p.duration:g} s)  [{i + 1}/{len(needed)}]")
+        data[n] = runner.open_loop(p)
+    chirp = None
+    if cfg.untrained is not None:
+        say(f"step 1/4 open-loop reference {cfg.untrained.label}")
+        chirp = runner.open_loop(cfg.untrained)
+    return data, chirp
+
+
+def _test_runs(spec, data, chirp) -> list:
+    """(key, t, x_ref) of a model's test sets and the untrained excitation."""
+    runs = [(n, data[n][0], data[n][2]) for n in spec.test]
+    return runs + ([("chirp", chirp[0], chirp[2])] if chirp is not None else [])
+
+
+def _closedloop_data(runner: Runner, cfg: StudyConfig, data: dict, kp: float) -> dict:
+    """Step 1b: the training references through the plant with its P loop closed (u = kp (r - x)): the closed-loop
+    inverse models learn x -> r from these (r = the open-loop reference x_ref of the protocol)."""
+    train = sorted({n for s in cfg.models.values() for n in s.train})
+    return {n: (data[n][0], data[n][2], runner.p_loop(data[n][0], data[n][2], kp)[0]) for n in train}
+
+
+def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None,
+                        plant=None, variant: str | None = None, voltage_scale=None) -> dict:
+    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
+    the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
+    the configuration's plant."""
+    t_start = time.perf_counter()
+    cfg = _study_config(quick, config, plant, variant, voltage_scale)
+    out = _output_folder(out_dir)
+    jobs = _jobs(cfg)
+
     def say(m):
         log(f"[paper numerical {time.perf_counter() - t_start:6.1f} s] {m}", progress)
 
@@ -425,98 +591,184 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     cfg, vscale, vscale_details = _scale_protocols(cfg, params)
     if vscale != 1.0:
         say(f"protocol voltages x {vscale:g} for {cfg.plant} ({vscale_details.get('rule', 'given')})")
+    kp_loop = float(params["kp"])
 
     # 1. reference data: Table 1 protocols open loop through the plant FMU
-    needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
-    data = {}
     t0 = time.perf_counter()
-    for i, n in enumerate(needed):
-        p = cfg.protocols[n]
-        say(f"step 1/4 open-loop reference {p.label} ({p.equation}, {p.duration:g} s)  [{i + 1}/{len(needed)}]")
-        data[n] = runner.open_loop(p)
-    chirp = None
-    if cfg.untrained is not None:
-        say(f"step 1/4 open-loop reference {cfg.untrained.label}")
-        chirp = runner.open_loop(cfg.untrained)
+    data, chirp = _reference_data(runner, cfg, say)
     lap("open_loop_runs_s", t0)
 
-    # 2. PIDF: tune on the training references, run on every test set
-    A, B, C, D = (np.asarray(m, float) for m in linear_state_space(params, inner_loop=False))
-    plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
-    train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
-    say(f"step 2/4 tuning the PIDF (ITAE on {len(train_refs)} training references, linearised plant)")
-    from ..control.pidf import tune_pidf
+    # 2 + 3: the PIDF and every LS-SVM fit with its feed-forward runs are independent work units
+    say(f"steps 2-3/4 PIDF tuning and runs, {len(cfg.variants)} LS-SVM variants x {len(cfg.models)} models "
+        f"(fit + feed-forward runs) on {jobs} worker process{'es' if jobs > 1 else ''}")
+    pool = _Pool(jobs)
+    verbose = progress and jobs == 1
+    try:
+        t_par = time.perf_counter()
+        lssvm_f = {}
+        for vname, vspec in cfg.variants.items():
+            for m, spec in cfg.models.items():
+                segs = [(data[n][2], data[n][1]) for n in spec.train]
+                lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
+                                                  verbose, _test_runs(spec, data, chirp))
+        A, B, C, D = (np.asarray(mm, float) for mm in linear_state_space(params, inner_loop=False))
+        plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
+        train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
+        tests = sorted({n for s in cfg.models.values() for n in s.test})
+        pid_runs = [(n, data[n][0], data[n][2]) for n in tests] + (
+            [("chirp", chirp[0], chirp[2])] if chirp is not None else [])
+        pid_f = pool.submit(_pidf_unit, str(fmu), cfg.dt, plant_ss, train_refs, cfg.pidf_max_evaluations, pid_runs)
 
-    t0 = time.perf_counter()
-    tuning = tune_pidf(plant_ss, train_refs, cfg.dt, max_evaluations=cfg.pidf_max_evaluations)
-    lap("pidf_tuning_s", t0)
-    say("        gains: " + ", ".join(f"{k}={v:.4g}" for k, v in tuning.parameters.items()))
-    tests = sorted({n for s in cfg.models.values() for n in s.test})
-    pid = {}
-    t0 = time.perf_counter()
-    for i, n in enumerate(tests):
-        say(f"step 2/4 PID-controlled plant on {cfg.protocols[n].label}  [{i + 1}/{len(tests)}]")
-        t, _, x_ref = data[n]
-        pid[n] = runner.pid(tuning.parameters, t, x_ref)[0]
-    pid_chirp = runner.pid(tuning.parameters, chirp[0], chirp[2])[0] if chirp is not None else None
-    lap("pid_runs_s", t0)
-
-    # 3. LS-SVM models x variants: fit, then feed-forward runs
-    ff: dict[tuple[str, int, int | str], np.ndarray] = {}
-    models_fitted: dict[tuple[str, int], object] = {}
-    variant_info = {}
-    extrapolated: list[dict] = []
-    vrmse: dict = {}  # RMS error of the predicted voltage against the protocol's voltage (V)
-    for vname, vspec in cfg.variants.items():
-        fit_s = ff_s = 0.0
-        fitted: dict = {}
-        for m, spec in cfg.models.items():
-            say(f"step 3/4 LS-SVM {vname}: fitting model {m} on Data #{', #'.join(map(str, spec.train))}")
+        # 1b (while the workers fit): the closed-loop training data and the P loop alone, then the closed-loop fits
+        closed_f = {}
+        if cfg.closedloop_variants:
+            say(f"step 1b/4 training references through the plant with its P loop closed (kp = {kp_loop:g} "
+                f"{params.command_unit}/m)")
             t0 = time.perf_counter()
-            segs = [(data[n][2], data[n][1]) for n in spec.train]
-            model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.seed, verbose=progress)
-            models_fitted[(vname, m)] = model
-            fit_s += time.perf_counter() - t0
-            lap("lssvm_fit_s", t0)
-            fitted[m] = {"tuning": getattr(model, "tuning_", None),
-                         "solver": getattr(model.regressor_, "solver_", None),
-                         "n_features": len(getattr(model, "feature_names_", []) or [])}
-            t0 = time.perf_counter()
-            runs = [(n, data[n]) for n in spec.test] + ([("chirp", chirp)] if chirp is not None else [])
-            for n, (t, _, x_ref) in runs:
-                ff[(vname, m, n)], u_ff, notes = runner.feedforward(model, t, x_ref)
-                v_true = data[n][1] if n != "chirp" else chirp[1]
-                vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
-                if notes:
-                    extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
-                                         "first": notes[0]})
-                say(f"        model {m} ({vname}): feed-forward run on {'the chirp' if n == 'chirp' else f'Data #{n}'}"
-                    " done")
-            lap("feedforward_runs_s", t0)
-            ff_s += time.perf_counter() - t0
-            say(f"        model {m} ({vname}): {len(runs)} feed-forward runs done")
-        variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
-                               "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
+            cl_data = _closedloop_data(runner, cfg, data, kp_loop)
+            lap("closedloop_data_runs_s", t0)
+            for vname in cfg.closedloop_variants:
+                for m, spec in cfg.models.items():
+                    segs = [(cl_data[n][2], cl_data[n][1]) for n in spec.train]
+                    closed_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"],
+                                                       segs, cfg.seed, verbose, _test_runs(spec, data, chirp),
+                                                       kp_loop)
+        t0 = time.perf_counter()
+        p_only = {key: runner.p_loop(t, x_ref, kp_loop)[0] for key, t, x_ref in pid_runs}
+        lap("ploop_only_runs_s", t0)
 
-    # 4. metrics and report
-    best, selection = select_best_variant(variant_info) if cfg.best_variant == "auto" else (cfg.best_variant, {})
-    cfg = replace(cfg, best_variant=best)
+        pidf = pid_f.result()
+        for k, v in pidf["timings"].items():
+            timings[k] = timings.get(k, 0.0) + v
+        tuning, pid = pidf["tuning"], pidf["x"]
+        say("        PIDF gains: " + ", ".join(f"{k}={v:.4g}" for k, v in tuning.parameters.items()))
+        pid_chirp = pid.pop("chirp", None)
 
-    # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around the
-    # feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
-    kp_loop = float(params["kp"])
-    ploop_variants = list(dict.fromkeys(v for v in (best, PAPER_VARIANT) if v in cfg.variants))
-    ff_p: dict = {}
+        ff: dict[tuple[str, int, int | str], np.ndarray] = {}
+        u_ffs: dict = {}
+        variant_info = {}
+        extrapolated: list[dict] = []
+        vrmse: dict = {}  # RMS error of the predicted voltage against the protocol's voltage (V)
+        for vname, vspec in cfg.variants.items():
+            fit_s = ff_s = 0.0
+            fitted: dict = {}
+            for m in cfg.models:
+                res = lssvm_f[(vname, m)].result()
+                fitted[m] = res["info"]
+                fit_s += res["fit_s"]
+                ff_s += res["runs_s"]
+                for n, (x_ff, u_ff, notes) in res["runs"].items():
+                    ff[(vname, m, n)], u_ffs[(vname, m, n)] = x_ff, u_ff
+                    v_true = data[n][1] if n != "chirp" else chirp[1]
+                    vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
+                    if notes:
+                        extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
+                                             "first": notes[0]})
+                say(f"        model {m} ({vname}): fitted in {res['fit_s']:.1f} s, {len(res['runs'])} feed-forward "
+                    "runs done")
+            timings["lssvm_fit_s"] = timings.get("lssvm_fit_s", 0.0) + fit_s
+            timings["feedforward_runs_s"] = timings.get("feedforward_runs_s", 0.0) + ff_s
+            variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
+                                   "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
+
+        # 4. selection on training data only
+        best, selection = select_best_variant(variant_info) if cfg.best_variant == "auto" else (cfg.best_variant, {})
+        cfg = replace(cfg, best_variant=best)
+
+        # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around
+        # the feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
+        ploop_variants = list(dict.fromkeys(v for v in (best, PAPER_VARIANT) if v in cfg.variants))
+        say(f"step 3b/4 LS-SVM {', '.join(ploop_variants)} + P loop (kp = {kp_loop:g} {params.command_unit}/m)")
+        p_units = {(vname, m): pool.submit(_p_loop_unit, str(fmu), cfg.dt, kp_loop,
+                                           [(n, data[n][0], data[n][2], u_ffs[(vname, m, n)]) for n in spec.test])
+                   for vname in ploop_variants for m, spec in cfg.models.items()}
+        closed: dict = {}
+        closed_info: dict = {}
+        for vname in cfg.closedloop_variants:
+            fit_s = runs_s = 0.0
+            fitted = {}
+            for m in cfg.models:
+                res = closed_f[(vname, m)].result()
+                fitted[m] = res["info"]
+                fit_s += res["fit_s"]
+                runs_s += res["runs_s"]
+                for n, (x_cl, r_cmd, notes) in res["runs"].items():
+                    closed[(vname, m, n)] = x_cl
+                    if notes:
+                        extrapolated.append({"variant": f"{vname} (closed loop)", "model": m, "test": n,
+                                             "warnings": len(notes), "first": notes[0]})
+                say(f"        model {m} ({vname} on the closed loop): fitted in {res['fit_s']:.1f} s, "
+                    f"{len(res['runs'])} runs done")
+            timings["closedloop_fit_s"] = timings.get("closedloop_fit_s", 0.0) + fit_s
+            timings["closedloop_runs_s"] = timings.get("closedloop_runs_s", 0.0) + runs_s
+            closed_info[vname] = {"fit_s": round(fit_s, 2), "runs_s": round(runs_s, 2), "models": fitted}
+        ff_p: dict = {}
+        t0 = time.perf_counter()
+        for (vname, m), f in p_units.items():
+            for n, x in f.result().items():
+                ff_p[(vname, m, n)] = x
+        lap("feedforward_ploop_wait_s", t0)
+        timings["parallel_steps_wall_s"] = time.perf_counter() - t_par
+    finally:
+        pool.close()
+    closed_best, closed_selection = (select_best_variant(closed_info) if closed_info else (None, {}))
+
+    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {best}"
+        + (f", on the closed loop: {closed_best})" if closed_best else ")"))
+    rows = _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, p_only)
+    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
+    means = {}
+    for m in cfg.models:
+        mr = [r for r in rows if r["model"] == m]
+        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
+                         for k in keys}
+        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
+    untrained = _untrained_rows(cfg, chirp, pid_chirp, ff, vrmse, closed, closed_best, p_only)
+
+    elapsed = time.perf_counter() - t_start
+    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
+    summary = {
+        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
+        "rows": rows, "means": means, "untrained": untrained,
+        "variants": variant_info, "best_variant": cfg.best_variant,
+        "best_variant_selection": {"rule": SELECTION_RULE if selection else "fixed by the configuration",
+                                   "criterion_v2": selection},
+        "out_of_training_range": extrapolated,
+        "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
+        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
+                                   "voltage_scale_details": vscale_details, "jobs": jobs},
+        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
+                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
+                    **_linear_feedforward_targets(rows),
+                    **_closedloop_targets(rows, closed_best),
+                    "elapsed_le_180_s": elapsed <= 180.0},
+        "drift": _drift_notes(rows, cfg.variants, ploop_variants),
+        "ploop": {"kp": kp_loop, "unit": f"{params.command_unit}/m", "variants": ploop_variants,
+                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
+        "closedloop": {"kp": kp_loop, "unit": f"{params.command_unit}/m", "variants": list(cfg.closedloop_variants),
+                       "best_variant": closed_best, "description": CLOSEDLOOP_DESCRIPTION,
+                       "best_variant_selection": {"rule": SELECTION_RULE.replace("voltage MSE (V^2", "reference MSE "
+                                                                                 "(m^2") if closed_selection else
+                                                  "none", "criterion_m2": closed_selection},
+                       "fits": closed_info},
+        "elapsed_s": elapsed,
+    }
     t0 = time.perf_counter()
-    for vname in ploop_variants:
-        for m, spec in cfg.models.items():
-            say(f"step 3/4 LS-SVM {vname} + P loop (kp = {kp_loop:g} {params.command_unit}/m): model {m}")
-            for n in spec.test:
-                t, _, x_ref = data[n]
-                ff_p[(vname, m, n)] = runner.feedforward(models_fitted[(vname, m)], t, x_ref, kp=kp_loop)[0]
-    lap("feedforward_ploop_runs_s", t0)
-    del models_fitted
-    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {best})")
+    say("        figures (fig8-10, untrained chirp)")
+    _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
+    say("        timeseries.npz (every recorded signal)")
+    report.write_arrays(out / "timeseries.npz", _timeseries(data, pid, ff, chirp, pid_chirp, closed, p_only))
+    lap("figures_s", t0)
+    summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
+    summary["elapsed_s"] = time.perf_counter() - t_start
+    summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
+    report.write_table3(out, summary)
+    report.write_summary(out, summary)
+    say(f"done in {summary['elapsed_s']:.1f} s -> {out / 'table3.md'}")
+    return json_safe(summary)
+
+
+def _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, p_only) -> list[dict]:
     rows = []
     for m, spec in cfg.models.items():
         for n in spec.test:
@@ -532,63 +784,54 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
             for vname in ploop_variants:
                 row[f"lssvm_{vname}_ploop_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, ff_p[(vname, m, n)])
             row["lssvm_ploop_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_ploop_max_steady_ne_pct"]
+            _closed_columns(row, cfg, p, t, x_ref, m, n, closed, closed_best, p_only)
             row["voltage_rms_v"] = float(np.sqrt(np.mean(data[n][1] ** 2)))
             row["lssvm_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
             row["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3.get((m, n))
             rows.append(row)
-    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
-    means = {}
-    for m in cfg.models:
-        mr = [r for r in rows if r["model"] == m]
-        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
-                         for k in keys}
-        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
-    untrained = []
-    if chirp is not None:
-        t, _, x_ref = chirp
-        for m in cfg.models:
-            r = {"model": m, "excitation": cfg.untrained.label,
-                 "pid_max_steady_ne_pct": _ne_metrics(cfg.untrained, t, x_ref, pid_chirp)}
-            for vname in cfg.variants:
-                r[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(cfg.untrained, t, x_ref, ff[(vname, m, "chirp")])
-                r[f"lssvm_{vname}_voltage_rmse_v"] = vrmse[(vname, m, "chirp")]
-            r["lssvm_max_steady_ne_pct"] = r[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
-            untrained.append(r)
+    return rows
 
-    elapsed = time.perf_counter() - t_start
-    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
-    summary = {
-        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
-        "rows": rows, "means": means, "untrained": untrained,
-        "variants": variant_info, "best_variant": cfg.best_variant,
-        "best_variant_selection": {"rule": SELECTION_RULE if selection else "fixed by the configuration",
-                                   "criterion_v2": selection},
-        "out_of_training_range": extrapolated,
-        "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
-        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
-                                   "voltage_scale_details": vscale_details},
-        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
-                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
-                    **_linear_feedforward_targets(rows),
-                    "elapsed_le_180_s": elapsed <= 180.0},
-        "drift": _drift_notes(rows, cfg.variants, ploop_variants),
-        "ploop": {"kp": kp_loop, "unit": f"{params.command_unit}/m", "variants": ploop_variants,
-                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
-        "elapsed_s": elapsed,
-    }
-    t0 = time.perf_counter()
-    say("        figures (fig8-10, untrained chirp)")
-    _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
-    say("        timeseries.npz (every recorded signal)")
-    report.write_arrays(out / "timeseries.npz", _timeseries(data, pid, ff, chirp, pid_chirp))
-    lap("figures_s", t0)
-    summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
-    summary["elapsed_s"] = time.perf_counter() - t_start
-    summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
-    report.write_table3(out, summary)
-    report.write_summary(out, summary)
-    say(f"done in {summary['elapsed_s']:.1f} s -> {out / 'table3.md'}")
-    return json_safe(summary)
+
+def _closed_columns(row, cfg, p, t, x_ref, m, n, closed, closed_best, p_only) -> None:
+    for vname in cfg.closedloop_variants:
+        row[f"lssvm_{vname}_closedloop_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, closed[(vname, m, n)])
+    if closed_best is not None:
+        row["lssvm_closedloop_max_steady_ne_pct"] = row[f"lssvm_{closed_best}_closedloop_max_steady_ne_pct"]
+    row["ploop_only_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, p_only[n])
+
+
+def _untrained_rows(cfg, chirp, pid_chirp, ff, vrmse, closed, closed_best, p_only) -> list[dict]:
+    untrained = []
+    if chirp is None:
+        return untrained
+    t, _, x_ref = chirp
+    for m in cfg.models:
+        r = {"model": m, "excitation": cfg.untrained.label,
+             "pid_max_steady_ne_pct": _ne_metrics(cfg.untrained, t, x_ref, pid_chirp)}
+        for vname in cfg.variants:
+            r[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(cfg.untrained, t, x_ref, ff[(vname, m, "chirp")])
+            r[f"lssvm_{vname}_voltage_rmse_v"] = vrmse[(vname, m, "chirp")]
+        r["lssvm_max_steady_ne_pct"] = r[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
+        _closed_columns(r, cfg, cfg.untrained, t, x_ref, m, "chirp", closed, closed_best, p_only)
+        untrained.append(r)
+    return untrained
+
+
+def _closedloop_targets(rows, closed_best) -> dict:
+    """The best closed-loop variant against the issue's numerical targets (<= 0.5 % on every test set, >= 3x
+    lower than linear-lags5 on its worst test set: open loop, and on the closed loop)."""
+    if not rows or closed_best is None:
+        return {}
+    vals = [r["lssvm_closedloop_max_steady_ne_pct"] for r in rows]
+    out = {"closedloop_best_variant": closed_best, "closedloop_max_steady_ne_pct_max": max(vals),
+           "closedloop_le_0_5_pct_on_every_test": max(vals) <= 0.5}
+    for key, name in ((f"lssvm_{LINEAR_FEEDFORWARD}_max_steady_ne_pct", "open_loop"),
+                      (f"lssvm_{LINEAR_FEEDFORWARD}_closedloop_max_steady_ne_pct", "closed_loop")):
+        if key in rows[0]:
+            worst = max(rows, key=lambda r: r[key])
+            best = worst["lssvm_closedloop_max_steady_ne_pct"]
+            out[f"closedloop_improvement_over_linear_lags5_{name}"] = (worst[key] / best) if best > 0 else None
+    return out
 
 
 FIGURE_NAMES = {1: "fig8_model1.png", 2: "fig9_model2.png", 3: "fig10_model3.png"}
@@ -625,9 +868,10 @@ def _extra(cfg: StudyConfig, ff, m, n, x_ref):
     return [("LS-SVM feed-forward (paper configuration)", normalized_error(x_ref, ff[("paper", m, n)]))]
 
 
-def _timeseries(data, pid, ff, chirp, pid_chirp) -> dict:
-    """Every recorded signal of the study: ``data<N>_{t,v,x_ref,x_pid}``, ``model<M>_<variant>_data<N>_x_ff``
-    (``chirp_...`` for the untrained excitation); SI units, V for the voltage."""
+def _timeseries(data, pid, ff, chirp, pid_chirp, closed=None, p_only=None) -> dict:
+    """Every recorded signal of the study: ``data<N>_{t,v,x_ref,x_pid,x_ploop}``, ``model<M>_<variant>_data<N>_x_ff``,
+    ``model<M>_<variant>_closedloop_data<N>_x`` (``chirp_...`` for the untrained excitation); SI units, V for the
+    voltage."""
     arrays = {}
     for n, (t, v, x) in data.items():
         arrays.update({f"data{n}_t": t, f"data{n}_v": v, f"data{n}_x_ref": x})
@@ -637,4 +881,8 @@ def _timeseries(data, pid, ff, chirp, pid_chirp) -> dict:
         arrays.update({"chirp_t": chirp[0], "chirp_v": chirp[1], "chirp_x_ref": chirp[2], "chirp_x_pid": pid_chirp})
     for (vname, m, n), x in ff.items():
         arrays[f"model{m}_{vname}_{'chirp' if n == 'chirp' else f'data{n}'}_x_ff"] = x
+    for (vname, m, n), x in (closed or {}).items():
+        arrays[f"model{m}_{vname}_closedloop_{'chirp' if n == 'chirp' else f'data{n}'}_x"] = x
+    for n, x in (p_only or {}).items():
+        arrays[f"{'chirp' if n == 'chirp' else f'data{n}'}_x_ploop"] = x
     return arrays

@@ -24,7 +24,8 @@ def _fmt(v, digits: int = 3) -> str:
     return f"{v:.{digits}f}"
 
 
-def table3_columns(variants: Iterable[str], ploop_variants: Iterable[str] = ()) -> list[tuple[str, str]]:
+def table3_columns(variants: Iterable[str], ploop_variants: Iterable[str] = (),
+                   closedloop_variants: Iterable[str] = (), ploop_only: bool = False) -> list[tuple[str, str]]:
     """(row key, header) pairs of Table 3, in order."""
     cols = [("model", "Model"), ("test", "Test data"), ("pid_max_steady_ne_pct", "PIDF (%)"),
             ("lssvm_max_steady_ne_pct", "LS-SVM best (%)")]
@@ -32,6 +33,13 @@ def table3_columns(variants: Iterable[str], ploop_variants: Iterable[str] = ()) 
         cols.append((f"lssvm_{v}_max_steady_ne_pct", f"LS-SVM {v} (%)"))
     for v in ploop_variants:
         cols.append((f"lssvm_{v}_ploop_max_steady_ne_pct", f"LS-SVM {v} + P loop (%)"))
+    if ploop_only:
+        cols.append(("ploop_only_max_steady_ne_pct", "P loop alone (%)"))
+    closedloop_variants = list(closedloop_variants)
+    if closedloop_variants:
+        cols.append(("lssvm_closedloop_max_steady_ne_pct", "LS-SVM best on the closed loop (%)"))
+    for v in closedloop_variants:
+        cols.append((f"lssvm_{v}_closedloop_max_steady_ne_pct", f"LS-SVM {v} on the closed loop (%)"))
     cols.append(("paper_lssvm_max_steady_ne_pct", "paper LS-SVM (%)"))
     return cols
 
@@ -40,7 +48,9 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     """``table3.md`` and ``table3.csv``: one row per (model, test data set), then the mean of each model."""
     out_dir = Path(out_dir)
     variants = list(summary.get("variants", {}))
-    cols = table3_columns(variants, summary.get("ploop", {}).get("variants", ()))
+    closedloop = summary.get("closedloop") or {}
+    cols = table3_columns(variants, summary.get("ploop", {}).get("variants", ()), closedloop.get("variants", ()),
+                          ploop_only=bool(rows_have(summary, "ploop_only_max_steady_ne_pct")))
     rows = list(summary["rows"])
     means = summary.get("means", {})
 
@@ -88,7 +98,17 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     ploop = summary.get("ploop")
     if ploop:
         lines.append(f"+ P loop: the same fitted model with a proportional loop closed around it, u = u_ff + kp "
-                     f"(x_ref - x), kp = {ploop['kp']:g} {ploop['unit']} ({ploop['source']}).")
+                     f"(x_ref - x), kp = {ploop['kp']:g} {ploop['unit']} ({ploop['source']}). P loop alone: "
+                     "u = kp (x_ref - x), no feed-forward.")
+        lines.append("")
+    if closedloop.get("variants"):
+        sel = closedloop.get("best_variant_selection", {})
+        crit = sel.get("criterion_m2") or {}
+        lines.append(f"On the closed loop (kp = {closedloop['kp']:g} {closedloop['unit']}): "
+                     f"{closedloop.get('description', '')}. Best on the closed loop = "
+                     f"`{closedloop.get('best_variant')}`"
+                     + (f", chosen by the {sel['rule']}: " + ", ".join(f"`{k}` {v:.3g}" for k, v in crit.items())
+                        if crit else "") + ".")
         lines.append("")
     drift = summary.get("drift", [])
     if drift:
@@ -122,7 +142,8 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     untrained = summary.get("untrained", [])
     if untrained:
         ucols = [("pid_max_steady_ne_pct", "PIDF (%)"), ("lssvm_max_steady_ne_pct", "LS-SVM best (%)")] + \
-            [(f"lssvm_{v}_max_steady_ne_pct", f"LS-SVM {v} (%)") for v in variants]
+            [(f"lssvm_{v}_max_steady_ne_pct", f"LS-SVM {v} (%)") for v in variants] + \
+            [c for c in cols if c[0].startswith("ploop_only") or "_closedloop_" in c[0]]
         lines.append(f"## Excitation none of the models was trained on: {untrained[0].get('excitation', '')}")
         lines.append("")
         lines.append("| Model | " + " | ".join(h for _, h in ucols) + " |")
@@ -146,6 +167,11 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         lines.append(f"Run time: {summary['elapsed_s']:.1f} s.")
     md_path = write_text(out_dir / "table3.md", "\n".join(lines) + "\n")
     return md_path, csv_path
+
+
+def rows_have(summary: Mapping, key: str) -> bool:
+    rows = summary.get("rows") or []
+    return bool(rows) and all(key in r for r in rows)
 
 
 def _csv_num(v) -> str:
