@@ -118,3 +118,38 @@ def test_pid_numbers_match_an_independent_computation(study):
             z = Ap @ z + Bp[:, 0] * u
         expected = max_steady_ne_pct(t, x_ref, x, p.period, p.skip_cycles)
         assert row["pid_max_steady_ne_pct"] == pytest.approx(expected, rel=1e-4), row
+
+
+def test_closed_loop_columns_are_eq7_on_the_recorded_runs(study):
+    """The closed-loop and P-loop-alone columns are Eq. 7 on the recorded signals; the closed-loop best is the
+    lowest training-data criterion (never a test set)."""
+    out, cfg, summary = study
+    cl = summary["closedloop"]
+    assert cl["variants"] == ["linear-lags5", "paper"]       # CLOSEDLOOP_VARIANTS among the configured ones
+    crit = cl["best_variant_selection"]["criterion_m2"]
+    assert set(crit) == set(cl["variants"]) and cl["best_variant"] == min(crit, key=crit.get)
+    with np.load(out / "timeseries.npz", allow_pickle=False) as ts:
+        for r in summary["rows"]:
+            p = cfg.protocols[r["test"]]
+            t, x_ref = ts[f"data{r['test']}_t"], ts[f"data{r['test']}_x_ref"]
+            steady = t >= t[0] + p.skip_cycles * p.period
+
+            def ne(x):
+                return 100.0 * np.max(np.abs(x_ref - x)[steady]) / np.max(np.abs(x_ref))
+            assert r["ploop_only_max_steady_ne_pct"] == pytest.approx(ne(ts[f"data{r['test']}_x_ploop"]), rel=1e-12)
+            for v in cl["variants"]:
+                x = ts[f"model{r['model']}_{v}_closedloop_data{r['test']}_x"]
+                assert r[f"lssvm_{v}_closedloop_max_steady_ne_pct"] == pytest.approx(ne(x), rel=1e-12)
+            assert r["lssvm_closedloop_max_steady_ne_pct"] == r[f"lssvm_{cl['best_variant']}_closedloop_max_steady_ne_pct"]
+    md = (out / "table3.md").read_text()
+    assert "LS-SVM best on the closed loop (%)" in md and "P loop alone (%)" in md
+
+
+def test_results_do_not_depend_on_the_worker_count(tmp_path):
+    small = _reduced_config()
+    small = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10,
+                    variants={"linear-lags5": small.variants["linear-lags5"]})
+    one = run_numerical_study(tmp_path / "one", progress=False, config=replace(small, jobs=1))
+    two = run_numerical_study(tmp_path / "two", progress=False, config=replace(small, jobs=2))
+    assert one["rows"] == two["rows"] and one["config"]["jobs"] == 1 and two["config"]["jobs"] == 2
+    assert "lssvm_linear-lags5_closedloop_max_steady_ne_pct" in one["rows"][0]

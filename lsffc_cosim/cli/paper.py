@@ -38,6 +38,9 @@ def register(subparsers) -> None:
                    help="factor on every protocol voltage: a number, or auto (shrink them where the largest open-loop "
                         "displacement of the set's linear model exceeds 70 %% of its working range, min(stroke, "
                         "A p_s / k)); default 1 for sharghi2020 (Table 1 as published), auto for any other set")
+    n.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
+                   help="worker processes for the fits and runs (default: min(2, CPU count)); the results do not "
+                        "depend on it")
     n.set_defaults(func=_numerical)
     try:
         exp = importlib.import_module(f"{__package__}.paper_experimental")
@@ -49,6 +52,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda args: _no_study(p, args))
 
 
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return n
+
+
 def _no_study(parser, args) -> int:
     parser.print_help()
     return 2
@@ -58,7 +73,7 @@ def _numerical(args) -> int:
     from ..paper.numerical import run_numerical_study
 
     summary = run_numerical_study(args.out, quick=args.quick, progress=not args.quiet, plant=args.plant,
-                                  variant=args.variant, voltage_scale=args.voltage_scale)
+                                  variant=args.variant, voltage_scale=args.voltage_scale, jobs=args.jobs)
     for r in summary["rows"]:
         log(f"model {r['model']} Data #{r['test']}: PIDF {r['pid_max_steady_ne_pct']:.3f} %  "
             f"LS-SVM {r['lssvm_max_steady_ne_pct']:.3f} %", not args.quiet)

@@ -561,12 +561,14 @@ def _closedloop_data(runner: Runner, cfg: StudyConfig, data: dict, kp: float) ->
 
 
 def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None,
-                        plant=None, variant: str | None = None, voltage_scale=None) -> dict:
+                        plant=None, variant: str | None = None, voltage_scale=None, jobs: int | None = None) -> dict:
     """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
     the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
-    the configuration's plant."""
+    the configuration's plant, ``jobs`` its worker processes."""
     t_start = time.perf_counter()
     cfg = _study_config(quick, config, plant, variant, voltage_scale)
+    if jobs is not None:
+        cfg = replace(cfg, jobs=jobs)
     out = _output_folder(out_dir)
     jobs = _jobs(cfg)
 
@@ -605,12 +607,6 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     verbose = progress and jobs == 1
     try:
         t_par = time.perf_counter()
-        lssvm_f = {}
-        for vname, vspec in cfg.variants.items():
-            for m, spec in cfg.models.items():
-                segs = [(data[n][2], data[n][1]) for n in spec.train]
-                lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
-                                                  verbose, _test_runs(spec, data, chirp))
         A, B, C, D = (np.asarray(mm, float) for mm in linear_state_space(params, inner_loop=False))
         plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
         train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
@@ -618,6 +614,13 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         pid_runs = [(n, data[n][0], data[n][2]) for n in tests] + (
             [("chirp", chirp[0], chirp[2])] if chirp is not None else [])
         pid_f = pool.submit(_pidf_unit, str(fmu), cfg.dt, plant_ss, train_refs, cfg.pidf_max_evaluations, pid_runs)
+        lssvm_f = {}
+        # kernel (RBF) variants first: the longest units, so the workers finish together
+        for vname, vspec in sorted(cfg.variants.items(), key=lambda kv: kv[1]["kwargs"].get("kernel") == "linear"):
+            for m, spec in cfg.models.items():
+                segs = [(data[n][2], data[n][1]) for n in spec.train]
+                lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
+                                                  verbose, _test_runs(spec, data, chirp))
 
         # 1b (while the workers fit): the closed-loop training data and the P loop alone, then the closed-loop fits
         closed_f = {}
