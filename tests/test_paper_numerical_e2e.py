@@ -125,7 +125,7 @@ def test_closed_loop_columns_are_eq7_on_the_recorded_runs(study):
     lowest training-data criterion (never a test set)."""
     out, cfg, summary = study
     cl = summary["closedloop"]
-    assert cl["variants"] == ["linear-lags5", "paper"]       # CLOSEDLOOP_VARIANTS among the configured ones
+    assert cl["variants"] == ["linear-lags5"]       # CLOSEDLOOP_VARIANTS among the configured ones
     crit = cl["best_variant_selection"]["criterion_m2"]
     assert set(crit) == set(cl["variants"]) and cl["best_variant"] == min(crit, key=crit.get)
     with np.load(out / "timeseries.npz", allow_pickle=False) as ts:

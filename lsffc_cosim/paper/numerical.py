@@ -92,8 +92,12 @@ PAPER_VARIANT = "paper"
 #: "auto": the variant with the lowest training-data criterion (see `select_best_variant`); or a variant name
 BEST_VARIANT = "auto"
 #: Variants also fitted as inverses of the plant with its P loop closed (x -> the loop's reference r; applied
-#: r = f(x_des)); the best of them is chosen on training data only, as for the open-loop variants
-CLOSEDLOOP_VARIANTS = ("linear-lags5", "paper", "linear-fig4-lags5")
+#: r = f(x_des)); the best of them is chosen on training data only, as for the open-loop variants. The linear
+#: ones: the closed loop's inverse is close to r = x + xdot / K_v (velocity constant K_v = kp x valve gain) plus
+#: the hysteresis the stop operators carry; an RBF (`paper`) fit costs about 20x theirs and with its runs about a
+#: third of the study (measured once on lab25kn-paper hysteretic: `paper` on the closed loop 0.10-1.45 %, linear-lags5
+#: 0.05-0.41 %; add it with ``closedloop_variants``)
+CLOSEDLOOP_VARIANTS = ("linear-lags5", "linear-fig4-lags5")
 CLOSEDLOOP_DESCRIPTION = (
     "feed-forward on the closed inner loop: the plant with its P loop closed (u = kp (r - x), the set's kp) is "
     "driven by the training references r = x_ref; each variant learns the inverse x -> r of that closed loop from "
