@@ -31,7 +31,8 @@ def _reduced_config():
                          "description": "linear, lags"},
     }
     return StudyConfig(protocols=protos, models=dict(TABLE2), untrained=replace(CHIRP, duration=3.0, skip_cycles=0.2),
-                       variants=variants, best_variant="auto", pidf_max_evaluations=40)
+                       variants=variants, best_variant="auto", pidf_max_evaluations=40,
+                       closedloop_variants=("paper", "linear-lags5"))
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +126,7 @@ def test_closed_loop_columns_are_eq7_on_the_recorded_runs(study):
     lowest training-data criterion (never a test set)."""
     out, cfg, summary = study
     cl = summary["closedloop"]
-    assert cl["variants"] == ["linear-lags5"]       # CLOSEDLOOP_VARIANTS among the configured ones
+    assert cl["variants"] == ["paper", "linear-lags5"]
     crit = cl["best_variant_selection"]["criterion_m2"]
     assert set(crit) == set(cl["variants"]) and cl["best_variant"] == min(crit, key=crit.get)
     with np.load(out / "timeseries.npz", allow_pickle=False) as ts:
@@ -140,7 +141,8 @@ def test_closed_loop_columns_are_eq7_on_the_recorded_runs(study):
             for v in cl["variants"]:
                 x = ts[f"model{r['model']}_{v}_closedloop_data{r['test']}_x"]
                 assert r[f"lssvm_{v}_closedloop_max_steady_ne_pct"] == pytest.approx(ne(x), rel=1e-12)
-            assert r["lssvm_closedloop_max_steady_ne_pct"] == r[f"lssvm_{cl['best_variant']}_closedloop_max_steady_ne_pct"]
+            best = r[f"lssvm_{cl['best_variant']}_closedloop_max_steady_ne_pct"]
+            assert r["lssvm_closedloop_max_steady_ne_pct"] == best
     md = (out / "table3.md").read_text()
     assert "LS-SVM best on the closed loop (%)" in md and "P loop alone (%)" in md
 
@@ -148,8 +150,10 @@ def test_closed_loop_columns_are_eq7_on_the_recorded_runs(study):
 def test_results_do_not_depend_on_the_worker_count(tmp_path):
     small = _reduced_config()
     small = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10,
-                    variants={"linear-lags5": small.variants["linear-lags5"]})
+                    variants={"linear-lags5": small.variants["linear-lags5"]}, closedloop_variants=None)
     one = run_numerical_study(tmp_path / "one", progress=False, config=replace(small, jobs=1))
     two = run_numerical_study(tmp_path / "two", progress=False, config=replace(small, jobs=2))
     assert one["rows"] == two["rows"] and one["config"]["jobs"] == 1 and two["config"]["jobs"] == 2
+    # closedloop_variants None: those of CLOSEDLOOP_VARIANTS that are configured
+    assert one["closedloop"]["variants"] == ["linear-lags5"]
     assert "lssvm_linear-lags5_closedloop_max_steady_ne_pct" in one["rows"][0]

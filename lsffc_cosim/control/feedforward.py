@@ -268,16 +268,17 @@ class FeedForwardController(Slave):
 def planned_command(model, x_des, h: float | None = None, *, t=None, clamp: bool = False, u_min: float = -1e9,
                     u_max: float = 1e9, name: str = "lssvm-feedforward", exact: bool = True):
     """(u, notes): the command sequence a `FeedForwardController` (``preview`` off) puts out when a master
-    driving ``x_des`` as an external input steps it at ``h`` (default: the model's ``dt_``) -- computed in one batch.
+    driving ``x_des`` as an external input steps it at ``h`` (default: the model's ``dt_``), computed in one
+    batch.
 
     The controller's output at sample k depends only on x_des[0..k] (no plant signal enters it), so in an open-loop
     feed-forward run, or where the command is only added to a feedback loop's output, the whole sequence can be
     computed up front and played into the plant through the master as an input signal. ``u`` equals the
     streaming controller's output bit for bit (``predict(exact=True)`` evaluates each row with the code ``peek``
     uses); ``exact=False`` evaluates the rows in blocked matrix products (equal to round-off, about 1e-15
-    relative, and for a kernel model with thousands of support vectors some 50x faster); ``notes`` are the warnings the controller would have given (``on_warning`` messages: one per excursion
-    outside the training range, and a step ``h`` different from the model's sample time). ``t``: the sample
-    times for the messages (default k h).
+    relative; about 2x faster for an RBF model with 3000 support vectors). ``notes`` are the warnings the
+    controller would have given (``on_warning`` messages: one per excursion outside the training range, and a
+    step ``h`` different from the model's sample time). ``t``: the sample times for the messages (default k h).
     """
     check_model(model, name)
     x = np.asarray(x_des, dtype=float).ravel()
