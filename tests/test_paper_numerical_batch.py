@@ -71,10 +71,14 @@ def test_batch_runs_equal_streaming_runs_through_the_master(models, fmu, kp):
         warnings.simplefilter("ignore")
         x_s, u_s, n_s = Runner(fmu, DT, streaming=True).feedforward(models["rbf"], t, x, kp=kp)
         x_b, u_b, n_b = Runner(fmu, DT).feedforward(models["rbf"], t, x, kp=kp)
+        x_e, u_e, _ = Runner(fmu, DT, exact=True).feedforward(models["rbf"], t, x, kp=kp)
     assert n_s == n_b
     np.testing.assert_allclose(u_b, u_s, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(x_b, x_s, rtol=1e-12, atol=1e-15 * np.max(np.abs(x_s)))
     assert np.max(np.abs(x_b)) > 1e-4                    # the plant moved
+    # row by row: the streaming run bit for bit (master fast path and Python loop alike)
+    np.testing.assert_array_equal(u_e, u_s)
+    np.testing.assert_array_equal(x_e, x_s)
 
 
 def test_p_loop_is_the_proportional_loop_written_out(fmu):

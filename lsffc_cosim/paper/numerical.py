@@ -128,6 +128,10 @@ class StudyConfig:
     closedloop_variants: tuple | None = None
     #: worker processes for the fits and runs (None: min(2, CPU count)); the results do not depend on it
     jobs: int | None = None
+    #: True: the feed-forward commands row by row, bit for bit the streaming controller's (the numbers of the
+    #: study before the batch runs, ~2x the cost of an RBF run); False: blocked products, equal to round-off
+    #: (the study's figures move by up to ~5e-8 relative, i.e. ~1e-12 of the peak displacement)
+    exact_commands: bool = False
 
     def to_dict(self) -> dict:
         return {
@@ -142,6 +146,7 @@ class StudyConfig:
                 "steady_start_s": self.untrained.skip_cycles * self.untrained.period},
             "models": {m: {"train": list(s.train), "test": list(s.test)} for m, s in self.models.items()},
             "seed": self.seed, "voltage_scale": self.voltage_scale,
+            "exact_commands": self.exact_commands,
             "closedloop_variants": None if self.closedloop_variants is None else list(self.closedloop_variants),
         }
 
@@ -169,14 +174,16 @@ class Runner:
     has a native form (the plant FMU, `FeedbackCorrection`; the PIDF slave runs in Python). A feed-forward
     controller's command depends on x_ref only, so by default (``streaming=False``) it is computed in one batch
     (`control.feedforward.planned_command` in blocked matrix products: the streaming `FeedForwardController`'s
-    command to round-off, ~1e-15 relative) and played into the loop as an input signal; ``streaming=True`` runs
+    command to round-off, ~1e-15 relative; ``exact=True``: row by row, bit for bit) and played into the loop as
+    an input signal; ``streaming=True`` runs
     the controller slave step by step instead.
     """
 
-    def __init__(self, fmu_path: Path, dt: float, streaming: bool = False):
+    def __init__(self, fmu_path: Path, dt: float, streaming: bool = False, exact: bool = False):
         self.fmu_path = Path(fmu_path)
         self.dt = float(dt)
         self.streaming = bool(streaming)
+        self.exact = bool(exact)          # batch commands bit for bit the streaming controller's (slower)
 
     def _plant(self):
         from ..cosim.fmu_slave import FMUSlave
@@ -229,7 +236,7 @@ class Runner:
             return self._feedforward_streaming(model, t, x_ref, kp)
         from ..control.feedforward import planned_command
 
-        u_ff, notes = planned_command(model, x_ref, self.dt, t=t, name="ff", exact=False)
+        u_ff, notes = planned_command(model, x_ref, self.dt, t=t, name="ff", exact=self.exact)
         if kp is not None:
             return (*self.p_loop(t, x_ref, kp, u_ff=u_ff), notes)
         tt, rec = self._run({"plant": self._plant()}, [], t[-1], {"plant.u_valve": u_ff},
@@ -254,7 +261,7 @@ class Runner:
             return _check_grid(t, tt, rec["plant.x"], "closed-loop feed-forward run"), rec["ff.u"], notes
         from ..control.feedforward import planned_command
 
-        r, notes = planned_command(model, x_des, self.dt, t=t, name="ff", exact=False)
+        r, notes = planned_command(model, x_des, self.dt, t=t, name="ff", exact=self.exact)
         return self.p_loop(t, r, kp)[0], r, notes
 
     def _feedforward_streaming(self, model, t, x_ref, kp):
@@ -437,7 +444,7 @@ def _pidf_unit(fmu: str, dt: float, plant_ss, train_refs, max_evaluations: int, 
 
 
 def _lssvm_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, verbose: bool, runs,
-                closed_loop_kp: float | None = None) -> dict:
+                closed_loop_kp: float | None = None, exact: bool = False) -> dict:
     """Fit one inverse model on ``segments`` [(input, target), ...] and run it on every (key, t, x_des).
 
     Open loop (``closed_loop_kp`` None): the model maps x -> valve voltage, its command drives the plant.
@@ -445,7 +452,7 @@ def _lssvm_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, verbose:
     t0 = time.perf_counter()
     model = _fit_model(kwargs, segments, dt, seed, verbose=verbose)
     t1 = time.perf_counter()
-    runner = Runner(fmu, dt)
+    runner = Runner(fmu, dt, exact=exact)
     out: dict = {}
     for key, t, x_des in runs:
         if closed_loop_kp is None:
@@ -624,7 +631,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
             for m, spec in cfg.models.items():
                 segs = [(data[n][2], data[n][1]) for n in spec.train]
                 lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
-                                                  verbose, _test_runs(spec, data, chirp))
+                                                  verbose, _test_runs(spec, data, chirp), None, cfg.exact_commands)
 
         # 1b (while the workers fit): the closed-loop training data and the P loop alone, then the closed-loop fits
         closed_f = {}
@@ -639,7 +646,7 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
                     segs = [(cl_data[n][2], cl_data[n][1]) for n in spec.train]
                     closed_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"],
                                                        segs, cfg.seed, verbose, _test_runs(spec, data, chirp),
-                                                       kp_loop)
+                                                       kp_loop, cfg.exact_commands)
         t0 = time.perf_counter()
         p_only = {key: runner.p_loop(t, x_ref, kp_loop)[0] for key, t, x_ref in pid_runs}
         lap("ploop_only_runs_s", t0)
