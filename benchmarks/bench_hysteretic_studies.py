@@ -7,7 +7,8 @@ Runs (each through the CLI's library entry, results kept under --out, default a 
 * numerical study (`paper numerical --plant SET --variant hysteretic`) on `lab25kn-paper` and `hifij-hysteretic`:
   the linear feed-forward's worst max steady NE (target >= 1 %: the plant really is hysteretic), the best LS-SVM
   variant on every test set (target <= 0.5 %) and its gain over `linear-lags5` on that worst test set (>= 3x),
-  open loop and with the P loop closed around it; the study's run time (<= 180 s on 2 cores);
+  open loop and with the P loop closed around it, and the best variant fitted on the closed inner loop (the same
+  targets), the P loop alone and the PIDF; the study's run time (<= 180 s on 2 cores);
 * experimental study (`paper experimental --plant hifij-hysteretic --variant hysteretic`): the best LS-SVM
   variant's max steady NE over the test sets of Models 1-4 (target <= 3 %);
 * hybrid, benchmark Case 1, El Centro x 0.4, `lab25kn` hysteretic in place of the transfer system: J2, J2 above
@@ -60,8 +61,28 @@ def numerical(out: Path, quick: bool) -> list[list]:
              _fmt(tg.get("improvement_over_linear_lags5"), 2), (tg.get("improvement_over_linear_lags5") or 0) >= 3],
             [f"numerical {name}", f"best LS-SVM ({best}) + P loop, max over test sets (%)", "<= 0.5",
              _fmt(max(ploop)), max(ploop) <= 0.5],
-            [f"numerical {name}", "whole study (s)", "<= 180", _fmt(s["elapsed_s"], 1), s["elapsed_s"] <= 180],
         ]
+        cl = s.get("closedloop") or {}
+        if cl.get("best_variant"):
+            clb = [r["lssvm_closedloop_max_steady_ne_pct"] for r in s["rows"]]
+            gain = tg.get("closedloop_improvement_over_linear_lags5_open_loop")
+            rows += [
+                [f"numerical {name}", f"best LS-SVM on the closed loop ({cl['best_variant']}), max over test sets "
+                 "(%)", "<= 0.5", _fmt(max(clb)), max(clb) <= 0.5],
+                [f"numerical {name}", "closed-loop best gain over linear-lags5 (open loop) on its worst test", ">= 3x",
+                 _fmt(gain, 2), (gain or 0) >= 3],
+            ]
+            for v in cl["variants"]:
+                vals = [r[f"lssvm_{v}_closedloop_max_steady_ne_pct"] for r in s["rows"]]
+                rows.append([f"numerical {name}", f"LS-SVM {v} on the closed loop, max over test sets (%)",
+                             "(report)", _fmt(max(vals)), None])
+        if "ploop_only_max_steady_ne_pct" in s["rows"][0]:
+            rows.append([f"numerical {name}", "P loop alone, max over test sets (%)", "(report)",
+                         _fmt(max(r["ploop_only_max_steady_ne_pct"] for r in s["rows"])), None])
+        rows.append([f"numerical {name}", "PIDF, max over test sets (%)", "(report)",
+                     _fmt(max(r["pid_max_steady_ne_pct"] for r in s["rows"])), None])
+        rows.append([f"numerical {name}", f"whole study (s), {s['config'].get('jobs', 1)} worker processes",
+                     "<= 180", _fmt(s["elapsed_s"], 1), s["elapsed_s"] <= 180])
     return rows
 
 

@@ -592,7 +592,6 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
 
     from ..plant.build import build_actuator_fmu
-    from ..plant.model import linear_state_space
     from ..plant.params import load_params
 
     say(f"building / loading the {cfg.plant} actuator FMU (FMI 2.0 CS, cached)")
@@ -604,174 +603,35 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     cfg, vscale, vscale_details = _scale_protocols(cfg, params)
     if vscale != 1.0:
         say(f"protocol voltages x {vscale:g} for {cfg.plant} ({vscale_details.get('rule', 'given')})")
-    kp_loop = float(params["kp"])
 
     # 1. reference data: Table 1 protocols open loop through the plant FMU
     t0 = time.perf_counter()
     data, chirp = _reference_data(runner, cfg, say)
     lap("open_loop_runs_s", t0)
 
-    # 2 + 3: the PIDF and every LS-SVM fit with its feed-forward runs are independent work units
+    # 2 + 3: the PIDF and every LS-SVM fit with its runs are independent work units on the worker processes
     say(f"steps 2-3/4 PIDF tuning and runs, {len(cfg.variants)} LS-SVM variants x {len(cfg.models)} models "
         f"(fit + feed-forward runs) on {jobs} worker process{'es' if jobs > 1 else ''}")
+    t0 = time.perf_counter()
     pool = _Pool(jobs)
-    verbose = progress and jobs == 1
     try:
-        t_par = time.perf_counter()
-        A, B, C, D = (np.asarray(mm, float) for mm in linear_state_space(params, inner_loop=False))
-        plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
-        train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
-        tests = sorted({n for s in cfg.models.values() for n in s.test})
-        pid_runs = [(n, data[n][0], data[n][2]) for n in tests] + (
-            [("chirp", chirp[0], chirp[2])] if chirp is not None else [])
-        pid_f = pool.submit(_pidf_unit, str(fmu), cfg.dt, plant_ss, train_refs, cfg.pidf_max_evaluations, pid_runs)
-        lssvm_f = {}
-        # kernel (RBF) variants first: the longest units, so the workers finish together
-        for vname, vspec in sorted(cfg.variants.items(), key=lambda kv: kv[1]["kwargs"].get("kernel") == "linear"):
-            for m, spec in cfg.models.items():
-                segs = [(data[n][2], data[n][1]) for n in spec.train]
-                lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
-                                                  verbose, _test_runs(spec, data, chirp), None, cfg.exact_commands)
-
-        # 1b (while the workers fit): the closed-loop training data and the P loop alone, then the closed-loop fits
-        closed_f = {}
-        if cfg.closedloop_variants:
-            say(f"step 1b/4 training references through the plant with its P loop closed (kp = {kp_loop:g} "
-                f"{params.command_unit}/m)")
-            t0 = time.perf_counter()
-            cl_data = _closedloop_data(runner, cfg, data, kp_loop)
-            lap("closedloop_data_runs_s", t0)
-            for vname in cfg.closedloop_variants:
-                for m, spec in cfg.models.items():
-                    segs = [(cl_data[n][2], cl_data[n][1]) for n in spec.train]
-                    closed_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"],
-                                                       segs, cfg.seed, verbose, _test_runs(spec, data, chirp),
-                                                       kp_loop, cfg.exact_commands)
-        t0 = time.perf_counter()
-        p_only = {key: runner.p_loop(t, x_ref, kp_loop)[0] for key, t, x_ref in pid_runs}
-        lap("ploop_only_runs_s", t0)
-
-        pidf = pid_f.result()
-        for k, v in pidf["timings"].items():
-            timings[k] = timings.get(k, 0.0) + v
-        tuning, pid = pidf["tuning"], pidf["x"]
-        say("        PIDF gains: " + ", ".join(f"{k}={v:.4g}" for k, v in tuning.parameters.items()))
-        pid_chirp = pid.pop("chirp", None)
-
-        ff: dict[tuple[str, int, int | str], np.ndarray] = {}
-        u_ffs: dict = {}
-        variant_info = {}
-        extrapolated: list[dict] = []
-        vrmse: dict = {}  # RMS error of the predicted voltage against the protocol's voltage (V)
-        for vname, vspec in cfg.variants.items():
-            fit_s = ff_s = 0.0
-            fitted: dict = {}
-            for m in cfg.models:
-                res = lssvm_f[(vname, m)].result()
-                fitted[m] = res["info"]
-                fit_s += res["fit_s"]
-                ff_s += res["runs_s"]
-                for n, (x_ff, u_ff, notes) in res["runs"].items():
-                    ff[(vname, m, n)], u_ffs[(vname, m, n)] = x_ff, u_ff
-                    v_true = data[n][1] if n != "chirp" else chirp[1]
-                    vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
-                    if notes:
-                        extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
-                                             "first": notes[0]})
-                say(f"        model {m} ({vname}): fitted in {res['fit_s']:.1f} s, {len(res['runs'])} feed-forward "
-                    "runs done")
-            timings["lssvm_fit_s"] = timings.get("lssvm_fit_s", 0.0) + fit_s
-            timings["feedforward_runs_s"] = timings.get("feedforward_runs_s", 0.0) + ff_s
-            variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
-                                   "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
-
-        # 4. selection on training data only
-        best, selection = select_best_variant(variant_info) if cfg.best_variant == "auto" else (cfg.best_variant, {})
-        cfg = replace(cfg, best_variant=best)
-
-        # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around
-        # the feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
-        ploop_variants = list(dict.fromkeys(v for v in (best, PAPER_VARIANT) if v in cfg.variants))
-        say(f"step 3b/4 LS-SVM {', '.join(ploop_variants)} + P loop (kp = {kp_loop:g} {params.command_unit}/m)")
-        p_units = {(vname, m): pool.submit(_p_loop_unit, str(fmu), cfg.dt, kp_loop,
-                                           [(n, data[n][0], data[n][2], u_ffs[(vname, m, n)]) for n in spec.test])
-                   for vname in ploop_variants for m, spec in cfg.models.items()}
-        closed: dict = {}
-        closed_info: dict = {}
-        for vname in cfg.closedloop_variants:
-            fit_s = runs_s = 0.0
-            fitted = {}
-            for m in cfg.models:
-                res = closed_f[(vname, m)].result()
-                fitted[m] = res["info"]
-                fit_s += res["fit_s"]
-                runs_s += res["runs_s"]
-                for n, (x_cl, r_cmd, notes) in res["runs"].items():
-                    closed[(vname, m, n)] = x_cl
-                    if notes:
-                        extrapolated.append({"variant": f"{vname} (closed loop)", "model": m, "test": n,
-                                             "warnings": len(notes), "first": notes[0]})
-                say(f"        model {m} ({vname} on the closed loop): fitted in {res['fit_s']:.1f} s, "
-                    f"{len(res['runs'])} runs done")
-            timings["closedloop_fit_s"] = timings.get("closedloop_fit_s", 0.0) + fit_s
-            timings["closedloop_runs_s"] = timings.get("closedloop_runs_s", 0.0) + runs_s
-            closed_info[vname] = {"fit_s": round(fit_s, 2), "runs_s": round(runs_s, 2), "models": fitted}
-        ff_p: dict = {}
-        t0 = time.perf_counter()
-        for (vname, m), f in p_units.items():
-            for n, x in f.result().items():
-                ff_p[(vname, m, n)] = x
-        lap("feedforward_ploop_wait_s", t0)
-        timings["parallel_steps_wall_s"] = time.perf_counter() - t_par
+        res = _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, progress and jobs == 1, say, timings)
     finally:
         pool.close()
-    closed_best, closed_selection = (select_best_variant(closed_info) if closed_info else (None, {}))
+    lap("parallel_steps_wall_s", t0)
+    cfg = replace(cfg, best_variant=res.best)
 
-    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {best}"
-        + (f", on the closed loop: {closed_best})" if closed_best else ")"))
-    rows = _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, p_only)
-    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
-    means = {}
-    for m in cfg.models:
-        mr = [r for r in rows if r["model"] == m]
-        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
-                         for k in keys}
-        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
-    untrained = _untrained_rows(cfg, chirp, pid_chirp, ff, vrmse, closed, closed_best, p_only)
-
-    elapsed = time.perf_counter() - t_start
-    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
-    summary = {
-        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
-        "rows": rows, "means": means, "untrained": untrained,
-        "variants": variant_info, "best_variant": cfg.best_variant,
-        "best_variant_selection": {"rule": SELECTION_RULE if selection else "fixed by the configuration",
-                                   "criterion_v2": selection},
-        "out_of_training_range": extrapolated,
-        "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
-        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
-                                   "voltage_scale_details": vscale_details, "jobs": jobs},
-        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
-                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
-                    **_linear_feedforward_targets(rows),
-                    **_closedloop_targets(rows, closed_best),
-                    "elapsed_le_180_s": elapsed <= 180.0},
-        "drift": _drift_notes(rows, cfg.variants, ploop_variants),
-        "ploop": {"kp": kp_loop, "unit": f"{params.command_unit}/m", "variants": ploop_variants,
-                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
-        "closedloop": {"kp": kp_loop, "unit": f"{params.command_unit}/m", "variants": list(cfg.closedloop_variants),
-                       "best_variant": closed_best, "description": CLOSEDLOOP_DESCRIPTION,
-                       "best_variant_selection": {"rule": SELECTION_RULE.replace("voltage MSE (V^2", "reference MSE "
-                                                                                 "(m^2") if closed_selection else
-                                                  "none", "criterion_m2": closed_selection},
-                       "fits": closed_info},
-        "elapsed_s": elapsed,
-    }
+    # 4. metrics and report
+    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {res.best}"
+        + (f", on the closed loop: {res.closed_best})" if res.closed_best else ")"))
+    summary = _summary(cfg, res, data, chirp, params, fmu, quick, jobs, vscale, vscale_details,
+                       time.perf_counter() - t_start)
     t0 = time.perf_counter()
     say("        figures (fig8-10, untrained chirp)")
-    _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
+    _write_figures(out, cfg, data, res.pid, res.ff, chirp, res.pid_chirp)
     say("        timeseries.npz (every recorded signal)")
-    report.write_arrays(out / "timeseries.npz", _timeseries(data, pid, ff, chirp, pid_chirp, closed, p_only))
+    report.write_arrays(out / "timeseries.npz",
+                        _timeseries(data, res.pid, res.ff, chirp, res.pid_chirp, res.closed, res.p_only))
     lap("figures_s", t0)
     summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
     summary["elapsed_s"] = time.perf_counter() - t_start
@@ -780,6 +640,198 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     report.write_summary(out, summary)
     say(f"done in {summary['elapsed_s']:.1f} s -> {out / 'table3.md'}")
     return json_safe(summary)
+
+
+@dataclass
+class _RunResults:
+    """What steps 2-3 produced (keys: (variant, model, test) for the LS-SVM runs, test for PIDF / P loop)."""
+
+    tuning: object = None
+    pid: dict = field(default_factory=dict)
+    pid_chirp: np.ndarray | None = None
+    ff: dict = field(default_factory=dict)
+    u_ff: dict = field(default_factory=dict)
+    vrmse: dict = field(default_factory=dict)     # RMS error of the predicted voltage against the protocol's (V)
+    variant_info: dict = field(default_factory=dict)
+    extrapolated: list = field(default_factory=list)
+    best: str = ""
+    selection: dict = field(default_factory=dict)
+    ploop_variants: list = field(default_factory=list)
+    ff_p: dict = field(default_factory=dict)
+    closed: dict = field(default_factory=dict)
+    closed_info: dict = field(default_factory=dict)
+    closed_best: str | None = None
+    closed_selection: dict = field(default_factory=dict)
+    p_only: dict = field(default_factory=dict)
+
+
+def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timings) -> _RunResults:
+    """Steps 2-3: submit the PIDF and LS-SVM units, do the closed-loop training runs and the P loop alone here
+    meanwhile, then collect; the best variants are chosen on training data only."""
+    def lap(key: str, t0: float) -> None:
+        timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
+
+    res = _RunResults()
+    kp = float(params["kp"])
+    pid_f, lssvm_f = _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose)
+    closed_f = {}
+    if cfg.closedloop_variants:
+        say(f"step 1b/4 training references through the plant with its P loop closed (kp = {kp:g} "
+            f"{params.command_unit}/m)")
+        t0 = time.perf_counter()
+        cl_data = _closedloop_data(runner, cfg, data, kp)
+        lap("closedloop_data_runs_s", t0)
+        for vname in cfg.closedloop_variants:
+            for m, spec in cfg.models.items():
+                segs = [(cl_data[n][2], cl_data[n][1]) for n in spec.train]
+                closed_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"],
+                                                   segs, cfg.seed, verbose, _test_runs(spec, data, chirp), kp,
+                                                   cfg.exact_commands)
+    t0 = time.perf_counter()
+    res.p_only = {key: runner.p_loop(t, x_ref, kp)[0] for key, t, x_ref in _pid_runs(cfg, data, chirp)}
+    lap("ploop_only_runs_s", t0)
+
+    _collect_pidf(res, pid_f.result(), say, timings)
+    _collect_open_loop(res, cfg, lssvm_f, data, chirp, say, timings)
+    if cfg.best_variant == "auto":
+        res.best, res.selection = select_best_variant(res.variant_info)
+    else:
+        res.best = cfg.best_variant
+
+    # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around
+    # the feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
+    res.ploop_variants = list(dict.fromkeys(v for v in (res.best, PAPER_VARIANT) if v in cfg.variants))
+    say(f"step 3b/4 LS-SVM {', '.join(res.ploop_variants)} + P loop (kp = {kp:g} {params.command_unit}/m)")
+    p_units = {(vname, m): pool.submit(_p_loop_unit, str(fmu), cfg.dt, kp,
+                                       [(n, data[n][0], data[n][2], res.u_ff[(vname, m, n)]) for n in spec.test])
+               for vname in res.ploop_variants for m, spec in cfg.models.items()}
+    _collect_closed_loop(res, cfg, closed_f, say, timings)
+    for (vname, m), f in p_units.items():
+        for n, x in f.result().items():
+            res.ff_p[(vname, m, n)] = x
+    if res.closed_info:
+        res.closed_best, res.closed_selection = select_best_variant(res.closed_info)
+    return res
+
+
+def _pid_runs(cfg, data, chirp) -> list:
+    """(key, t, x_ref) of every test set and the untrained excitation (each once)."""
+    tests = sorted({n for s in cfg.models.values() for n in s.test})
+    return [(n, data[n][0], data[n][2]) for n in tests] + ([("chirp", chirp[0], chirp[2])] if chirp is not None
+                                                          else [])
+
+
+def _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose):
+    from ..plant.model import linear_state_space
+
+    A, B, C, D = (np.asarray(mm, float) for mm in linear_state_space(params, inner_loop=False))
+    plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
+    train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
+    pid_f = pool.submit(_pidf_unit, str(fmu), cfg.dt, plant_ss, train_refs, cfg.pidf_max_evaluations,
+                        _pid_runs(cfg, data, chirp))
+    lssvm_f = {}
+    # kernel (RBF) variants first: the longest units, so the workers finish together
+    for vname, vspec in sorted(cfg.variants.items(), key=lambda kv: kv[1]["kwargs"].get("kernel") == "linear"):
+        for m, spec in cfg.models.items():
+            segs = [(data[n][2], data[n][1]) for n in spec.train]
+            lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
+                                              verbose, _test_runs(spec, data, chirp), None, cfg.exact_commands)
+    return pid_f, lssvm_f
+
+
+def _collect_pidf(res: _RunResults, pidf: dict, say, timings) -> None:
+    for k, v in pidf["timings"].items():
+        timings[k] = timings.get(k, 0.0) + v
+    res.tuning, res.pid = pidf["tuning"], pidf["x"]
+    say("        PIDF gains: " + ", ".join(f"{k}={v:.4g}" for k, v in res.tuning.parameters.items()))
+    res.pid_chirp = res.pid.pop("chirp", None)
+
+
+def _collect_open_loop(res: _RunResults, cfg, lssvm_f, data, chirp, say, timings) -> None:
+    for vname, vspec in cfg.variants.items():
+        fit_s = ff_s = 0.0
+        fitted: dict = {}
+        for m in cfg.models:
+            unit = lssvm_f[(vname, m)].result()
+            fitted[m] = unit["info"]
+            fit_s += unit["fit_s"]
+            ff_s += unit["runs_s"]
+            for n, (x_ff, u_ff, notes) in unit["runs"].items():
+                res.ff[(vname, m, n)], res.u_ff[(vname, m, n)] = x_ff, u_ff
+                v_true = data[n][1] if n != "chirp" else chirp[1]
+                res.vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
+                if notes:
+                    res.extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
+                                             "first": notes[0]})
+            say(f"        model {m} ({vname}): fitted in {unit['fit_s']:.1f} s, {len(unit['runs'])} feed-forward "
+                "runs done")
+        timings["lssvm_fit_s"] = timings.get("lssvm_fit_s", 0.0) + fit_s
+        timings["feedforward_runs_s"] = timings.get("feedforward_runs_s", 0.0) + ff_s
+        res.variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
+                                   "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
+
+
+def _collect_closed_loop(res: _RunResults, cfg, closed_f, say, timings) -> None:
+    for vname in cfg.closedloop_variants:
+        fit_s = runs_s = 0.0
+        fitted = {}
+        for m in cfg.models:
+            unit = closed_f[(vname, m)].result()
+            fitted[m] = unit["info"]
+            fit_s += unit["fit_s"]
+            runs_s += unit["runs_s"]
+            for n, (x_cl, _r, notes) in unit["runs"].items():
+                res.closed[(vname, m, n)] = x_cl
+                if notes:
+                    res.extrapolated.append({"variant": f"{vname} (closed loop)", "model": m, "test": n,
+                                             "warnings": len(notes), "first": notes[0]})
+            say(f"        model {m} ({vname} on the closed loop): fitted in {unit['fit_s']:.1f} s, "
+                f"{len(unit['runs'])} runs done")
+        timings["closedloop_fit_s"] = timings.get("closedloop_fit_s", 0.0) + fit_s
+        timings["closedloop_runs_s"] = timings.get("closedloop_runs_s", 0.0) + runs_s
+        res.closed_info[vname] = {"fit_s": round(fit_s, 2), "runs_s": round(runs_s, 2), "models": fitted}
+
+
+def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscale, vscale_details, elapsed) -> dict:
+    kp = float(params["kp"])
+    rows = _rows(cfg, data, res.pid, res.ff, res.vrmse, res.ploop_variants, res.ff_p, res.closed, res.closed_best,
+                 res.p_only)
+    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
+    means = {}
+    for m in cfg.models:
+        mr = [r for r in rows if r["model"] == m]
+        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
+                         for k in keys}
+        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
+    untrained = _untrained_rows(cfg, chirp, res.pid_chirp, res.ff, res.vrmse, res.closed, res.closed_best,
+                                res.p_only)
+    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
+    closed_rule = (SELECTION_RULE.replace("voltage MSE (V^2", "reference MSE (m^2") if res.closed_selection
+                   else "none")
+    return {
+        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
+        "rows": rows, "means": means, "untrained": untrained,
+        "variants": res.variant_info, "best_variant": cfg.best_variant,
+        "best_variant_selection": {"rule": SELECTION_RULE if res.selection else "fixed by the configuration",
+                                   "criterion_v2": res.selection},
+        "out_of_training_range": res.extrapolated,
+        "pidf": res.tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
+        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
+                                   "voltage_scale_details": vscale_details, "jobs": jobs},
+        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
+                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
+                    **_linear_feedforward_targets(rows),
+                    **_closedloop_targets(rows, res.closed_best),
+                    "elapsed_le_180_s": elapsed <= 180.0},
+        "drift": _drift_notes(rows, cfg.variants, res.ploop_variants),
+        "ploop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": res.ploop_variants,
+                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
+        "closedloop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": list(cfg.closedloop_variants),
+                       "best_variant": res.closed_best, "description": CLOSEDLOOP_DESCRIPTION,
+                       "best_variant_selection": {"rule": closed_rule, "criterion_m2": res.closed_selection},
+                       "fits": res.closed_info},
+        "elapsed_s": elapsed,
+    }
 
 
 def _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, p_only) -> list[dict]:
