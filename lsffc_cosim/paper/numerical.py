@@ -616,23 +616,24 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     pool = _Pool(jobs)
     try:
         res = _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, progress and jobs == 1, say, timings)
+        lap("parallel_steps_wall_s", t0)
+        cfg = replace(cfg, best_variant=res.best)
+
+        # 4. metrics and report
+        say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {res.best}"
+            + (f", on the closed loop: {res.closed_best})" if res.closed_best else ")"))
+        summary = _summary(cfg, res, data, chirp, params, fmu, quick, jobs, vscale, vscale_details,
+                           time.perf_counter() - t_start)
+        t0 = time.perf_counter()
+        say("        figures (fig8-10, untrained chirp; on the workers) and timeseries.npz (every recorded signal)")
+        figures = _write_figures(out, cfg, data, res.pid, res.ff, chirp, res.pid_chirp, submit=pool.submit)
+        report.write_arrays(out / "timeseries.npz",
+                            _timeseries(data, res.pid, res.ff, chirp, res.pid_chirp, res.closed, res.p_only))
+        for f in figures:
+            f.result()
+        lap("figures_s", t0)
     finally:
         pool.close()
-    lap("parallel_steps_wall_s", t0)
-    cfg = replace(cfg, best_variant=res.best)
-
-    # 4. metrics and report
-    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {res.best}"
-        + (f", on the closed loop: {res.closed_best})" if res.closed_best else ")"))
-    summary = _summary(cfg, res, data, chirp, params, fmu, quick, jobs, vscale, vscale_details,
-                       time.perf_counter() - t_start)
-    t0 = time.perf_counter()
-    say("        figures (fig8-10, untrained chirp)")
-    _write_figures(out, cfg, data, res.pid, res.ff, chirp, res.pid_chirp)
-    say("        timeseries.npz (every recorded signal)")
-    report.write_arrays(out / "timeseries.npz",
-                        _timeseries(data, res.pid, res.ff, chirp, res.pid_chirp, res.closed, res.p_only))
-    lap("figures_s", t0)
     summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
     summary["elapsed_s"] = time.perf_counter() - t_start
     summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
@@ -903,7 +904,12 @@ def _closedloop_targets(rows, closed_best) -> dict:
 FIGURE_NAMES = {1: "fig8_model1.png", 2: "fig9_model2.png", 3: "fig10_model3.png"}
 
 
-def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp):
+def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp, submit=None) -> list:
+    """Figs. 8-10 and the untrained chirp; ``submit(fn, *args)`` (a `_Pool`'s) draws them elsewhere: returns
+    its futures."""
+    if submit is None:
+        submit = _Pool(1).submit
+    futures = []
     v = cfg.best_variant
     for m, spec in cfg.models.items():
         panels = []
@@ -916,7 +922,8 @@ def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp)
                            "lssvm_label": f"LS-SVM feed-forward ({v})", "extra": _extra(cfg, ff, m, n, x_ref),
                            "steady_start": p.skip_cycles * p.period})
         name = FIGURE_NAMES.get(m, f"fig_model{m}.png")
-        report.plot_ne_figure(out / name, f"Normalized error of Model {m} (LS-SVM {v}) and the PIDF", panels)
+        futures.append(submit(report.plot_ne_figure, out / name,
+                              f"Normalized error of Model {m} (LS-SVM {v}) and the PIDF", panels))
     if chirp is not None:
         t, _, x_ref = chirp
         panels = [{"label": f"Model {m} on {cfg.untrained.label}", "t": t,
@@ -924,7 +931,9 @@ def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp)
                    "ne_lssvm": normalized_error(x_ref, ff[(v, m, "chirp")]),
                    "lssvm_label": f"LS-SVM feed-forward ({v})", "extra": _extra(cfg, ff, m, "chirp", x_ref),
                    "steady_start": cfg.untrained.skip_cycles * cfg.untrained.period} for m in cfg.models]
-        report.plot_ne_figure(out / "fig_untrained_chirp.png", "Excitation none of the models was trained on", panels)
+        futures.append(submit(report.plot_ne_figure, out / "fig_untrained_chirp.png",
+                              "Excitation none of the models was trained on", panels))
+    return futures
 
 
 def _extra(cfg: StudyConfig, ff, m, n, x_ref):
