@@ -543,19 +543,20 @@ def _output_folder(out_dir) -> Path:
     return out
 
 
-def _reference_data(runner: Runner, cfg: StudyConfig, say) -> tuple[dict, tuple | None]:
+def _open_loop_unit(fmu: str, dt: float, protocol: Protocol):
+    return Runner(fmu, dt).open_loop(protocol)
+
+
+def _reference_data(pool, fmu, cfg: StudyConfig, say) -> tuple[dict, tuple | None]:
     """Step 1: every protocol the models use, and the untrained excitation, open loop through the plant FMU."""
     needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
-    data = {}
-    for i, n in enumerate(needed):
-        p = cfg.protocols[n]
-        say(f"step 1/4 open-loop reference {p.label} ({p.equation}, {p.duration:g} s)  [{i + 1}/{len(needed)}]")
-        data[n] = runner.open_loop(p)
-    chirp = None
+    say(f"step 1/4 open-loop references: {len(needed)} protocols"
+        + (f" and {cfg.untrained.label}" if cfg.untrained is not None else ""))
+    units = {n: pool.submit(_open_loop_unit, str(fmu), cfg.dt, cfg.protocols[n]) for n in needed}
     if cfg.untrained is not None:
-        say(f"step 1/4 open-loop reference {cfg.untrained.label}")
-        chirp = runner.open_loop(cfg.untrained)
-    return data, chirp
+        units["chirp"] = pool.submit(_open_loop_unit, str(fmu), cfg.dt, cfg.untrained)
+    data = {n: units[n].result() for n in needed}
+    return data, (units["chirp"].result() if cfg.untrained is not None else None)
 
 
 def _test_runs(spec, data, chirp) -> list:
@@ -604,17 +605,17 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     if vscale != 1.0:
         say(f"protocol voltages x {vscale:g} for {cfg.plant} ({vscale_details.get('rule', 'given')})")
 
-    # 1. reference data: Table 1 protocols open loop through the plant FMU
-    t0 = time.perf_counter()
-    data, chirp = _reference_data(runner, cfg, say)
-    lap("open_loop_runs_s", t0)
-
-    # 2 + 3: the PIDF and every LS-SVM fit with its runs are independent work units on the worker processes
-    say(f"steps 2-3/4 PIDF tuning and runs, {len(cfg.variants)} LS-SVM variants x {len(cfg.models)} models "
-        f"(fit + feed-forward runs) on {jobs} worker process{'es' if jobs > 1 else ''}")
-    t0 = time.perf_counter()
     pool = _Pool(jobs)
     try:
+        # 1. reference data: Table 1 protocols open loop through the plant FMU
+        t0 = time.perf_counter()
+        data, chirp = _reference_data(pool, fmu, cfg, say)
+        lap("open_loop_runs_s", t0)
+
+        # 2 + 3: the PIDF and every LS-SVM fit with its runs are independent work units on the worker processes
+        say(f"steps 2-3/4 PIDF tuning and runs, {len(cfg.variants)} LS-SVM variants x {len(cfg.models)} models "
+            f"(fit + feed-forward runs) on {jobs} worker process{'es' if jobs > 1 else ''}")
+        t0 = time.perf_counter()
         res = _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, progress and jobs == 1, say, timings)
         lap("parallel_steps_wall_s", t0)
         cfg = replace(cfg, best_variant=res.best)
