@@ -7,7 +7,14 @@ Data path (every arrow goes through the co-simulation master and the plant FMU, 
    linearisation `linear_state_space`); then x_ref -> PIDF -> plant FMU           -> applied displacement x_pid
 3. LS-SVM inverse models 1-3 (Table 2) fitted on (x_ref, V) of their training sets; then
    x_ref -> feed-forward controller (model) -> plant FMU                        -> applied displacement x_ff
+3b. the best variant and the paper's with the plant's P loop closed around the feed-forward, u = u_ff + kp (x_ref - x)
+3c. on the closed inner loop: training references r = x_ref -> P loop (u = kp (r - x)) -> plant FMU -> x_cl; the
+   variants of `CLOSEDLOOP_VARIANTS` fitted on (x_cl, r); then r = model(x_ref) -> the same closed loop -> x; and
+   the P loop alone (r = x_ref)
 4. normalized error (Eq. 7) of x_pid and x_ff against x_ref, maximum over the steady state, means per model.
+
+A feed-forward command depends on x_ref only: it is computed in one batch (`Runner`) and played into the plant FMU
+through the master (compiled fast path). Fits and runs are work units on ``jobs`` worker processes.
 
 LS-SVM variants (each model is fitted once per variant; the best one fills the main column, chosen on training
 data only: the lowest out-of-sample voltage error estimated by each variant's own hyper-parameter search,
@@ -27,13 +34,18 @@ for RBF); see `VARIANTS`.
 Summary schema (``summary.json``)::
 
     {"rows": [{"model": 1, "test": 2, "pid_max_steady_ne_pct": .., "lssvm_max_steady_ne_pct": ..,
-               "lssvm_<variant>_max_steady_ne_pct": .., "paper_lssvm_max_steady_ne_pct": ..}, ...],
+               "lssvm_<variant>_max_steady_ne_pct": .., "paper_lssvm_max_steady_ne_pct": ..,
+               "lssvm_<variant>_ploop_max_steady_ne_pct": .., "lssvm_ploop_max_steady_ne_pct": ..,
+               "lssvm_<variant>_closedloop_max_steady_ne_pct": .., "lssvm_closedloop_max_steady_ne_pct": ..,
+               "ploop_only_max_steady_ne_pct": ..}, ...],
      "means": {"1": {same keys, mean over the model's tests}, ...},
      "untrained": [{"model": .., "excitation": .., same keys}, ...],
      "variants": {name: {"description": .., "kwargs": .., "fit_s": .., "models": {m: {"tuning": ..}}}},
      "best_variant": name, "best_variant_selection": {"rule": .., "criterion_v2": {variant: ..}},
      "out_of_training_range": [...], "timings": {...},
      "pidf": {"parameters": .., "cost": .., "method": ..},
+     "ploop": {"kp": .., "variants": [..]}, "closedloop": {"kp": .., "variants": [..], "best_variant": ..,
+                                                          "best_variant_selection": .., "fits": ..},
      "config": {...}, "targets": {...}, "elapsed_s": ..}
 """
 from __future__ import annotations
