@@ -41,6 +41,8 @@ def main():
               " | - | (untrained) |")
     print(f"\n## Wall time (target <= 180 s; {os.cpu_count()} CPUs, load average "
           f"{os.getloadavg()[0]:.1f})\n")
+    print(f"Fits and runs are summed over the {s['config'].get('jobs', 1)} worker processes; `parallel_steps_wall` is "
+          "their wall time.\n")
     print("| phase | s |")
     print("|---|---|")
     for k, v in s["timings"].items():
