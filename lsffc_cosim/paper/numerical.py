@@ -588,7 +588,8 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
                         plant=None, variant: str | None = None, voltage_scale=None, jobs: int | None = None) -> dict:
     """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
     the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
-    the configuration's plant, ``jobs`` its worker processes."""
+    the configuration's plant, ``jobs`` its worker processes (spawned: a script that calls this with jobs > 1
+    keeps its top-level code under ``if __name__ == "__main__":``, as `multiprocessing` requires)."""
     t_start = time.perf_counter()
     cfg = _study_config(quick, config, plant, variant, voltage_scale)
     if jobs is not None:
