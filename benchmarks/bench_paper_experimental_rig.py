@@ -9,12 +9,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from threadpoolctl import threadpool_limits
-
 from lsffc_cosim.paper import filtering
-from lsffc_cosim.paper.experimental import MODELS, make_model
+from lsffc_cosim.paper.experimental import make_model
+from lsffc_cosim.paper.experimental_protocols import MODELS
 from lsffc_cosim.paper.logs import read_log, write_log
 from lsffc_cosim.paper.rig import rig_fmu, run_rig
+from lsffc_cosim.threads import single_thread
 
 
 def timed(fn):
@@ -26,7 +26,8 @@ def timed(fn):
 def main() -> None:
     fmu = rig_fmu()
     rows = []
-    with threadpool_limits(1), tempfile.TemporaryDirectory() as tmp:
+    # every thread pool at one thread, as the study runs (threads.single_thread)
+    with single_thread(user_api=None, rescan=True), tempfile.TemporaryDirectory() as tmp:
         runs = {}
         for a in (10.0, 60.0, 100.0):
             runs[a], s = timed(lambda a=a: run_rig(a, 1.0, 10.0, seed=int(a), fmu=fmu))
