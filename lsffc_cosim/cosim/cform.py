@@ -78,8 +78,9 @@ def dgemv_address() -> int | None:
                 continue
             for name in ("scipy_cblas_dgemv64_", "cblas_dgemv64_", "cblas_dgemv"):
                 fn = getattr(lib, name, None)
-                if fn is not None and _same_bits(DgemvF(ctypes.cast(fn, ctypes.c_void_p).value), name):
-                    found = ctypes.cast(fn, ctypes.c_void_p).value
+                ptr = None if fn is None else ctypes.cast(fn, ctypes.c_void_p).value
+                if ptr is not None and _same_bits(DgemvF(ptr), name):
+                    found = ptr
                     break
             if found:
                 break

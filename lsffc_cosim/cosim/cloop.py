@@ -78,4 +78,8 @@ def library() -> ctypes.CDLL:
 
 
 def addr(fn) -> int:
-    return ctypes.cast(fn, ctypes.c_void_p).value
+    """The address of a ctypes function (a loaded symbol is never at NULL)."""
+    ptr = ctypes.cast(fn, ctypes.c_void_p).value
+    if ptr is None:
+        raise RuntimeError(f"{fn!r}: NULL function pointer")
+    return ptr

@@ -32,3 +32,13 @@ def component_error(comp: str, t: float, exc: BaseException) -> RunError:
     if isinstance(exc, RunError):
         return cls(f"component {comp!r} failed at t={t:.9g} s: {exc}")
     return cls(f"component {comp!r} failed at t={t:.9g} s: {type(exc).__name__}: {exc}")
+
+
+def keep_rows(exc: BaseException, rows: int) -> None:
+    """Note on ``exc`` how many result rows reached the writer before it, as ``exc.rows_written`` (the master
+    turns them into ``exc.results``). Any exception can carry it, Ctrl-C's KeyboardInterrupt included, so it is
+    an attribute set here, not a field of one exception class; an exception that takes no attributes is left."""
+    try:
+        setattr(exc, "rows_written", rows)
+    except AttributeError:
+        pass

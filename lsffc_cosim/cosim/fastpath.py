@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import InputError, RunError
 from .cloop import LOOP_SRC, Comp, Fail, Op, Plan, addr, library
-from .failures import divergence_error, status_error
+from .failures import divergence_error, keep_rows, status_error
 from .fmu_slave import FMUSlave
 from .program import Exchange, Ext, In, PlanBase, Pull, Push, Set, Step, Sync
 
@@ -179,7 +179,7 @@ class FastPlan(PlanBase):
                 if final:
                     break
         except RunError as exc:
-            exc.rows_written = rows
+            keep_rows(exc, rows)
             raise
         except KeyboardInterrupt as exc:
             # Ctrl-C/SIGTERM is taken when the C call returns: the rows it recorded are valid, write them too
@@ -187,7 +187,7 @@ class FastPlan(PlanBase):
                 writer.write(m.t0 + m.step * np.arange(rows, fail.rows), buf[rows: fail.rows, :len(self.prog.rec)]
                              if self.prog.rec else np.zeros((fail.rows - rows, 0)))
                 rows = fail.rows
-            exc.rows_written = rows
+            keep_rows(exc, rows)
             raise
         finally:
             if buf is not data and data.shape == buf.shape:

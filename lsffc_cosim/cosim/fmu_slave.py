@@ -121,7 +121,7 @@ class FMUSlave(Slave):
         self.start_values: dict[str, Any] = {}
         if parameters:
             self.set_start(parameters)
-        self._fmu = None
+        self._fmu: Any = None  # fmpy's FMU2Slave / FMU3Slave (untyped) once set up
         self._unzipdir: str | None = None
         self._fatal = False
         self._states: list = []
@@ -242,8 +242,9 @@ class FMUSlave(Slave):
                 pass
         self._fmu = None
         self._states = []
-        if getattr(self, "_unzipdir", None):
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+        unzipdir = getattr(self, "_unzipdir", None)
+        if unzipdir:
+            shutil.rmtree(unzipdir, ignore_errors=True)
             self._unzipdir = None
 
     def mark_fatal(self) -> None:

@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Protocol, Sequence, TypeGuard
 
 import numpy as np
 
@@ -298,7 +298,7 @@ class Master:
             except (RunError, KeyboardInterrupt) as exc:
                 # the rows before the failure, also in memory: exc.results
                 rows = getattr(exc, "rows_written", 0) or 0
-                exc.results = Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats)
+                setattr(exc, "results", Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats))
                 raise
             return Results(t0 + h * np.arange(n + 1), rec, data, stats)
         finally:
@@ -385,7 +385,13 @@ class Master:
         return names
 
 
-def _accepts_stop(s) -> bool:
+class _StopAware(Protocol):
+    """A slave whose ``setup`` also takes the run's stop time (e.g. to size its buffers)."""
+
+    def setup(self, t0: float, stop: float) -> None: ...
+
+
+def _accepts_stop(s: Slave) -> TypeGuard[_StopAware]:
     import inspect
     try:
         return "stop" in inspect.signature(s.setup).parameters

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import RunError
-from .failures import component_error, divergence_error, status_error
+from .failures import component_error, divergence_error, keep_rows, status_error
 from .program import Exchange, Ext, Extrap, In, Loop, PlanBase, Pull, Push, Set, Step, Sync
 from .slave import Slave
 
@@ -245,10 +245,7 @@ class PyLoop(PlanBase):
             try:
                 self._flush()
             finally:
-                try:
-                    exc.rows_written = self._flushed
-                except AttributeError:
-                    pass
+                keep_rows(exc, self._flushed)
             raise
         wall = _time.perf_counter() - wall0
         stats = {"wall_s": wall, "us_per_step": 1e6 * wall / n}
@@ -299,7 +296,7 @@ class LoopBlock:
     def __init__(self, plan: PyLoop, block):
         m, prog = plan.m, plan.prog
         self.m = m
-        self.comps = []
+        self.comps: list[str] = []
         for _, c, _ in block:
             if c not in self.comps:
                 self.comps.append(c)

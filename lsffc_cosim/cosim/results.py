@@ -57,7 +57,7 @@ class CSVWriter:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._fd = None
+        self._fd: int | None = None  # open between begin() and close()
         self._size = 0
         self.rows = 0
 
@@ -69,13 +69,16 @@ class CSVWriter:
         self._append(buf.getvalue().encode())
 
     def _append(self, data: bytes) -> None:
+        fd = self._fd
+        if fd is None:
+            raise RuntimeError(f"CSVWriter({self.path}): write before begin() or after close()")
         done = 0
         try:
             while done < len(data):
-                done += os.write(self._fd, data[done:])
+                done += os.write(fd, data[done:])
         except BaseException:
-            os.ftruncate(self._fd, self._size)
-            os.lseek(self._fd, self._size, os.SEEK_SET)
+            os.ftruncate(fd, self._size)
+            os.lseek(fd, self._size, os.SEEK_SET)
             raise
         self._size += len(data)
 

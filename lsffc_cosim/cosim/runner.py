@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +42,8 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
             dog.beat()
             bar.update(t)
 
-    summary = {"scenario": str(scn.path), "step": scn.step, "stop": scn.stop, "algorithm": scn.algorithm,
-               "results": str(csv_path)}
+    summary: dict[str, Any] = {"scenario": str(scn.path), "step": scn.step, "stop": scn.stop,
+                               "algorithm": scn.algorithm, "results": str(csv_path)}
     writer = CSVWriter(csv_path)
 
     def on_hang(status: str, message: str) -> None:
@@ -91,14 +92,14 @@ def check_memory(scn: Scenario) -> None:
 def variable_units(slaves: dict, connections=()) -> dict[str, str]:
     """``{"comp.var": unit}`` from each FMU's modelDescription and each native slave's ``units``; a variable
     without one takes the unit of the variable it is connected to."""
-    units = {}
+    found: dict[str, str | None] = {}
     for comp, s in slaves.items():
         md = getattr(s, "model_description", None)
         if md is not None:
-            units.update({f"{comp}.{v.name}": v.unit or (v.declaredType.unit if v.declaredType else None)
+            found.update({f"{comp}.{v.name}": v.unit or (v.declaredType.unit if v.declaredType else None)
                           for v in md.modelVariables})
-        units.update({f"{comp}.{k}": u for k, u in getattr(s, "units", {}).items()})
-    units = {k: u for k, u in units.items() if u}
+        found.update({f"{comp}.{k}": u for k, u in getattr(s, "units", {}).items()})
+    units = {k: u for k, u in found.items() if u}
     for a, b in connections:
         if a in units and b not in units:
             units[b] = units[a]

@@ -72,10 +72,10 @@ class ComponentSpec:
 class InputSpec:
     ref: str
     kind: str                 # "signal" | "file"
+    function: Signal          # what the master evaluates
     signal: str = ""          # signal kind
     params: dict = field(default_factory=dict)
     file: str = ""            # absolute path for "file"
-    function: Signal | None = None
 
 
 @dataclass

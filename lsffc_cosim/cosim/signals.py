@@ -166,7 +166,8 @@ def load_table_csv(path: str | Path, where: str | None = None) -> Signal:
     where = where or str(path)
     if not path.is_file():
         raise FileNotFoundError(f"{where}: input file {path} not found")
-    times, values = [], []
+    times: list[float] = []
+    values: list[float] = []
     try:
         return _read_table(path, where, times, values)
     except UnicodeDecodeError as exc:

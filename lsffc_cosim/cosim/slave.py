@@ -33,7 +33,7 @@ Errors: a user mistake raises `lsffc_cosim.errors.InputError`; a failure while s
 from __future__ import annotations
 
 import copy
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 from ..errors import InputError
 
@@ -108,7 +108,8 @@ class Slave:
     def close(self) -> None:
         pass
 
-    def bind(self, inputs: Sequence[str], outputs: Sequence[str]):
+    def bind(self, inputs: Sequence[str], outputs: Sequence[str]
+             ) -> tuple[Callable[[Sequence[Any]], None], Callable[[], list[Any]]]:
         """Fast accessors ``(set_inputs(values), get_outputs() -> list)`` for fixed name lists (see module doc)."""
         inputs, outputs = tuple(inputs), tuple(outputs)
         for n in inputs:
@@ -119,11 +120,13 @@ class Slave:
                 raise InputError(f"{self.name}: no variable {n!r}")
         cls = type(self)
         if cls.set is not Slave.set or cls.get is not Slave.get:
-            def set_inputs(values, _set=self.set, _names=inputs):
-                _set(_names, values)
+            slave_set, slave_get = self.set, self.get
 
-            def get_outputs(_get=self.get, _names=outputs):
-                return _get(_names)
+            def set_inputs(vals: Sequence[Any]) -> None:
+                slave_set(inputs, vals)
+
+            def get_outputs() -> list[Any]:
+                return slave_get(outputs)
             return set_inputs, get_outputs
 
         values, refresh, pairs = self.values, self._outputs, inputs
@@ -131,18 +134,18 @@ class Slave:
         if len(inputs) == 1:
             (a,) = inputs
 
-            def set_inputs(vals):
+            def set_inputs(vals: Sequence[Any]) -> None:
                 values[a] = vals[0]
                 refresh()
         elif len(inputs) == 2:
             a, b = inputs
 
-            def set_inputs(vals):
+            def set_inputs(vals: Sequence[Any]) -> None:
                 values[a] = vals[0]
                 values[b] = vals[1]
                 refresh()
         else:
-            def set_inputs(vals):
+            def set_inputs(vals: Sequence[Any]) -> None:
                 for n, v in zip(pairs, vals):
                     values[n] = v
                 refresh()
@@ -150,10 +153,10 @@ class Slave:
         if len(outputs) == 1:
             (only,) = outputs
 
-            def get_outputs():
+            def get_outputs() -> list[Any]:
                 return [values[only]]
         else:
-            def get_outputs():
+            def get_outputs() -> list[Any]:
                 return [values[n] for n in outputs]
         return set_inputs, get_outputs
 

@@ -308,12 +308,13 @@ def import_ssp(path: str | Path) -> tuple[dict, Path]:
         params = {}
         for pb in comp.iter(f"{{{NS['ssd']}}}ParameterBinding"):
             psets = list(pb.iter(f"{{{NS['ssv']}}}ParameterSet"))
-            if pb.get("source"):
-                ssv = _inside(root_dir, pb.get("source"), f"{where}: parameter file")
+            ssv_source = pb.get("source")
+            if ssv_source:
+                ssv = _inside(root_dir, ssv_source, f"{where}: parameter file")
                 try:
                     psets += list(ET.parse(ssv).getroot().iter(f"{{{NS['ssv']}}}ParameterSet"))
                 except ET.ParseError as exc:
-                    raise InputError(f"{where}: parameter file {pb.get('source')!r} is not valid XML: {exc}") \
+                    raise InputError(f"{where}: parameter file {ssv_source!r} is not valid XML: {exc}") \
                         from None
             prefix = pb.get("prefix", "")
             for ps in psets:
@@ -324,6 +325,7 @@ def import_ssp(path: str | Path) -> tuple[dict, Path]:
                     if prefix and pname.startswith(prefix):
                         pname = pname[len(prefix):]
                     params[pname] = _typed(p, f"{where}, parameter {pname!r}")
+        d: dict[str, Any]
         if typ == SLAVE_TYPE or src.startswith("lsffc-cosim:"):
             d = {"slave": src.split(":", 1)[1]}
         else:
@@ -341,11 +343,12 @@ def import_ssp(path: str | Path) -> tuple[dict, Path]:
         conns.append({"from": f"{ends[0]}.{ends[1]}", "to": f"{ends[2]}.{ends[3]}"})
     sim = dict(note.get("simulation", {}))
     de = root.find("ssd:DefaultExperiment", NS)
-    if "stop" not in sim and de is not None and de.get("stopTime"):
+    stop_time = de.get("stopTime") if de is not None else None
+    if "stop" not in sim and stop_time:
         try:
-            sim["stop"] = float(de.get("stopTime"))
+            sim["stop"] = float(stop_time)
         except ValueError:
-            raise InputError(f"{path}: ssd:DefaultExperiment stopTime={de.get('stopTime')!r} is not a number") \
+            raise InputError(f"{path}: ssd:DefaultExperiment stopTime={stop_time!r} is not a number") \
                 from None
     if "step" not in sim:
         # SSP 1.0 has no step-size element: without our annotation take the FMUs' default experiment step

@@ -42,16 +42,16 @@ def build_dlti_fmu(A, B, C, D, out_dir=None, name: str = "dlti", x0=None) -> Pat
         raise ValueError("A, B, C, D have inconsistent shapes")
     x0 = np.zeros(nx) if x0 is None else np.asarray(x0, float).ravel()
     src = SOURCE.read_text()
-    key = hashlib.sha256(repr((src, name, A.tolist(), B.tolist(), C.tolist(), D.tolist(), x0.tolist())).encode())
-    key = key.hexdigest()[:16]
+    key = hashlib.sha256(repr((src, name, A.tolist(), B.tolist(), C.tolist(), D.tolist(), x0.tolist())).encode()
+                         ).hexdigest()[:16]
     out_dir = Path(out_dir) if out_dir is not None else cache_dir() / "dlti"
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{name}-{key}.fmu"
     if target.exists():
         return target
     guid = "{dlti-" + key + "}"
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmpname:
+        tmp = Path(tmpname)
         (tmp / "binaries" / "linux64").mkdir(parents=True)
         (tmp / "sources").mkdir()
         so = tmp / "binaries" / "linux64" / f"{name}.so"
@@ -72,7 +72,7 @@ def build_dlti_fmu(A, B, C, D, out_dir=None, name: str = "dlti", x0=None) -> Pat
 
 def _model_description(name, guid, A, B, C, D, x0) -> str:
     nx, nu, ny = A.shape[0], B.shape[1], C.shape[0]
-    vars_ = []
+    vars_: list[str] = []
 
     def real(vname, causality, variability, start=None, initial=None):
         attrs = f'name={quoteattr(vname)} valueReference="{len(vars_)}" causality="{causality}" ' \

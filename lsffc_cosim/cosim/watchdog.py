@@ -22,9 +22,13 @@ import signal
 import sys
 import threading
 import time
-from typing import Callable
+from types import FrameType
+from typing import Any, Callable
 
 from ..errors import Terminated
+
+#: what signal.signal returns and takes: a Python handler, SIG_DFL / SIG_IGN, or None (set outside Python)
+_Handler = Callable[[int, FrameType | None], Any] | int | None
 
 EXIT = {"interrupted": 130, "terminated": 143, "failed": 1}
 
@@ -38,10 +42,11 @@ class Watchdog:
         self._beat = time.monotonic()
         # signals the C handler announced, signals Python's handler took, and since when more came than were taken
         self._received = self._taken = 0
-        self._last_signal = signal.SIGINT
+        self._last_signal: int = signal.SIGINT  # a signal number (the wakeup fd carries bytes)
         self._since: float | None = None
         self._stop = threading.Event()
-        self._saved = None
+        # the wakeup fd and the SIGINT/SIGTERM handlers in place before __enter__ (None outside the context)
+        self._saved: tuple[int, _Handler, _Handler] | None = None
 
     # -- main thread ---------------------------------------------------------------------------------------
     def beat(self) -> None:
