@@ -58,7 +58,7 @@ def test_fast_path_divergence_guard(dlti_fmus):
 def test_fast_path_refused_or_skipped_for_python_slaves(dlti_fmus):
     slaves = {c: FMUSlave(p, c) for c, p in dlti_fmus.items()}
     slaves["ctrl"] = DiscreteLinearSlave("ctrl", *CTRL)
-    msg = r"fast path not possible: component 'ctrl' is a native Python slave \(DiscreteLinearSlave\) without a C form"
+    msg = r"fast path not possible: component 'ctrl' is a Python slave \(DiscreteLinearSlave\) without a C form"
     with pytest.raises(InputError, match=msg):
         Master(slaves, CONN, H, fastpath=True).run(0.1)
     res = Master(slaves, CONN, H, fastpath="auto").run(0.1)

@@ -1,4 +1,4 @@
-"""Master semantics against exact numpy references of the same discrete loops (native slaves only)."""
+"""Master semantics against exact numpy references of the same discrete loops (Python slaves only)."""
 import math
 import time
 

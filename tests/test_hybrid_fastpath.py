@@ -64,7 +64,7 @@ def test_divergence_guard_stops_both_paths_at_the_same_step():
 
 
 def test_a_python_controller_is_refused_with_the_reason(model):
-    with pytest.raises(InputError, match=r"fast path not possible: component 'ff' is a native Python slave "
+    with pytest.raises(InputError, match=r"fast path not possible: component 'ff' is a Python slave "
                                          r"\(FeedForwardController\) without a C form"):
         simulate(HybridSetup(controller="lssvm", duration=1.0, feedforward=model, feedforward_backend="slave",
                              fastpath=True))
@@ -98,4 +98,4 @@ def test_cli_fastpath_says_why_it_cannot(tmp_path, capsys):
     rc = main(["hybrid", "--controller", "lsffc_cosim.control.pidf:PIDF", "--duration", "2", "--fastpath",
                "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err
-    assert rc == 2 and "--fastpath not possible: component 'ctrl' is a native Python slave (PIDF)" in err
+    assert rc == 2 and "--fastpath not possible: component 'ctrl' is a Python slave (PIDF)" in err

@@ -1,4 +1,4 @@
-"""C forms of native slaves: what the compiled loop needs to run a Python slave's arithmetic in C, bit for bit.
+"""C forms of Python slaves: what the compiled loop needs to run a Python slave's arithmetic in C, bit for bit.
 
 A slave class with a C form sets ``c_kind`` (a kind of ``fmu/fastpath/native_ops.c``) and implements
 ``c_form(n) -> CForm`` (called after ``setup``, ``n`` = steps of the run) and optionally ``c_form_check(step) ->

@@ -27,7 +27,7 @@ def divergence_error(t: float, ref: str | None, bounds: dict, values) -> Diverge
 
 
 def component_error(comp: str, t: float, exc: BaseException) -> RunError:
-    """An exception raised by a native slave's step, with component and time; divergence keeps its class."""
+    """An exception raised by a Python slave's step, with component and time; divergence keeps its class."""
     cls = DivergenceError if isinstance(exc, DivergenceError) else RunError
     if isinstance(exc, RunError):
         return cls(f"component {comp!r} failed at t={t:.9g} s: {exc}")

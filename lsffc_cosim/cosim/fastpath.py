@@ -49,7 +49,7 @@ def unsupported(m) -> str | None:
     for name, s in m.slaves.items():
         if not isinstance(s, FMUSlave):
             if not getattr(s, "c_kind", None):
-                return f"component {name!r} is a native Python slave ({type(s).__name__}) without a C form"
+                return f"component {name!r} is a Python slave ({type(s).__name__}) without a C form"
             why = s.c_form_check(m.step) if hasattr(s, "c_form_check") else None
             if why:
                 return f"component {name!r} ({type(s).__name__}) has no C form here: {why}"

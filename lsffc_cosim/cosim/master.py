@@ -1,4 +1,4 @@
-"""The co-simulation master: steps slaves (FMUs and native) at a fixed communication step.
+"""The co-simulation master: steps slaves (FMUs and Python slaves) at a fixed communication step.
 
 Example::
 
@@ -57,7 +57,7 @@ scheme                 what an input holds over [t_k, t_{k+1}]                  
   component has a native form: a C FMU (FMI 2.0 or 3.0), or a Python slave with a C form (`cform`); identical
   results.
 * Guards: a NaN/Inf in any exchanged or recorded value, or a value outside ``bounds={"comp.var": (lo, hi)}``,
-  stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a native
+  stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a Python
   slave) raises `RunError` naming component, time and status. In every case the rows up to the failure are in the
   writer's file and in ``exc.results`` (a `Results`), and every slave is closed (FMU instances and temporary
   folders freed).

@@ -278,7 +278,7 @@ def merge_pushes(ops: list[Op]) -> list[Op]:
 def fuse(prog: Program) -> None:
     """A component whose outputs nobody reads while its inputs are resolved (no pull of it in A, not in a loop)
     gets its set call moved next to its step: `Sync` = set inputs, step, get outputs (one FFI call for an FMU).
-    A native slave whose published outputs all have feedthrough and that is set again before anyone reads it
+    A Python slave whose published outputs all have feedthrough and that is set again before anyone reads it
     steps without the (wasted) post-step refresh (``deferred``). A push directly followed by a pull of the same
     component becomes one `Exchange`. Same values, same order of effects on every component."""
     in_loop = prog.in_loop()
@@ -304,7 +304,7 @@ def fuse(prog: Program) -> None:
 
 
 def plain_step(s) -> bool:
-    """A native slave with the base class's step/set (so `Slave.step_deferred` is equivalent to step)."""
+    """A Python slave with the base class's step/set (so `Slave.step_deferred` is equivalent to step)."""
     cls = type(s)
     return isinstance(s, Slave) and not hasattr(s, "bind_step") and cls.step is Slave.step and \
         cls.set is Slave.set and hasattr(s, "step_deferred")

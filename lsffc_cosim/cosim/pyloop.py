@@ -1,7 +1,7 @@
 """The Python execution of a `program.Program`: straight-line code generated from the ops, run by `PyLoop`.
 
 Each exchanged value is one assignment between preallocated buffers (ctypes arrays for FMUs, ``slave.values``
-read directly for native slaves where that is exact); an FMU whose outputs nobody reads between its set and its
+read directly for Python slaves where that is exact); an FMU whose outputs nobody reads between its set and its
 step costs one FFI call per step (set + doStep + get in a compiled helper), a feedthrough FMU at t_k one more
 (set + get). Recorded rows go to a list of tuples flushed every ``chunk`` steps into the results array and the
 writer (CSV, flushed). The generated source is ``PyLoop.source`` (``Master.loop_source_`` after a run).
@@ -33,7 +33,7 @@ class PyLoop(PlanBase):
                               "_diverged": self._diverged, "_sync_status": self._sync_status}
         self.ns = ns
         self.bufs: dict[str, tuple] = {}
-        # native slaves whose published outputs always sit in slave.values (base-class get, or declared
+        # Python slaves whose published outputs always sit in slave.values (base-class get, or declared
         # live_values): read there directly, no pull. Not under Jacobi or multirate, where a consumer must see
         # the values as they were read (a snapshot), nor inside iterated loops.
         in_loop = prog.in_loop()

@@ -90,7 +90,7 @@ def check_memory(scn: Scenario) -> None:
 
 
 def variable_units(slaves: dict, connections=()) -> dict[str, str]:
-    """``{"comp.var": unit}`` from each FMU's modelDescription and each native slave's ``units``; a variable
+    """``{"comp.var": unit}`` from each FMU's modelDescription and each Python slave's ``units``; a variable
     without one takes the unit of the variable it is connected to."""
     found: dict[str, str | None] = {}
     for comp, s in slaves.items():

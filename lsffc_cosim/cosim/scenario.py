@@ -32,7 +32,7 @@ TOML layout (names are interface)::
     [record]
     variables = ["plant.x", "ctrl.u"]
 
-Parameters of native slaves named ``model`` or ending in ``file`` are paths relative to the scenario file.
+Parameters of Python slaves named ``model`` or ending in ``file`` are paths relative to the scenario file.
 `load_scenario(path)` checks everything that can be checked without simulating (unknown tables and keys, types,
 files, components, variables, causalities, types of connected variables, algebraic loops, signal parameters) and
 raises `InputError` naming the file and the offending entry.
@@ -134,7 +134,7 @@ class Scenario:
             raise InputError(f"{self.path}: {exc}") from None
 
     def validate(self) -> Master:
-        """Build slaves and master and check inputs and record names (no simulation). Native slaves are also
+        """Build slaves and master and check inputs and record names (no simulation). Python slaves are also
         set up once (that checks their parameters and model files; FMUs were checked against their model
         description)."""
         slaves = self.slaves()

@@ -4,7 +4,7 @@
 connectors, inline parameter bindings, connections, default experiment) and ``resources/*.fmu``. What SSP 1.0 has no
 element for (communication step, algorithm, input signals and files, recorded variables, master options) goes into
 one ``ssc:Annotation`` of type ``org.lsffc-cosim.scenario`` (JSON), with input files copied to
-``resources/inputs/``. A native slave (``slave = "pidf"``) becomes a component of type
+``resources/inputs/``. A Python slave (``slave = "pidf"``) becomes a component of type
 ``application/x-lsffc-cosim-slave`` with source ``lsffc-cosim:pidf`` (a model file it reads is copied to
 ``resources/files/``): the SSP then needs lsffc-cosim to run (the export warns); a scenario made of FMUs only
 loads in other SSP tools (tested with libcosim).
@@ -64,11 +64,11 @@ def export_ssp(scn: Any, out: str | Path, warn=None) -> Path:
     doc = scn.document()
     files: dict[str, Path] = {}
     comp_xml = []
-    natives = []
+    python_slaves = []
     for name, c in scn.components.items():
         s = slaves[name]
         if c.kind == "slave":
-            natives.append(name)
+            python_slaves.append(name)
             source, typ = f"lsffc-cosim:{c.source}", SLAVE_TYPE
         else:
             fmu = scn.fmu_path(c)
@@ -85,7 +85,7 @@ def export_ssp(scn: Any, out: str | Path, warn=None) -> Path:
                              f'<ssc:{_ssc_type(types.get(v, "Real"))}/></ssd:Connector>')
         values = dict(c.parameters)
         if c.kind == "slave":
-            # files a native slave reads (a model file) travel in the package, referenced relative to it
+            # files a Python slave reads (a model file) travel in the package, referenced relative to it
             for p, v in values.items():
                 if is_path_param(p) and isinstance(v, str) and Path(v).is_file():
                     arc = f"resources/files/{name}-{Path(v).name}"
@@ -151,8 +151,8 @@ def export_ssp(scn: Any, out: str | Path, warn=None) -> Path:
             z.write(src, arc)
     for s in slaves.values():
         s.close()
-    if natives:
-        warn(f"{out.name}: components {', '.join(natives)} are lsffc-cosim native slaves; other SSP tools need "
+    if python_slaves:
+        warn(f"{out.name}: components {', '.join(python_slaves)} are lsffc-cosim Python slaves; other SSP tools need "
              "FMUs in their place")
     return out
 
