@@ -202,18 +202,46 @@ def check_steps(where: str, step: float, stop: float, t0: float = 0.0) -> int:
 def scenario_from_dict(doc: dict, path: Path, confine: Path | None = None) -> Scenario:
     """The description of a parsed scenario document (TOML layout), checked entry by entry. With ``confine``
     (an unpacked SSP) every file the scenario names must resolve inside that folder."""
-    base = path.parent
-
-    def inside(where: str, what: str, ref: str, p: Path) -> Path:
-        if confine is not None and not p.is_relative_to(confine.resolve()):
-            raise InputError(f"{where}: {what} {ref!r} resolves outside the package (refused)")
-        return p
-
     unknown = sorted(set(doc) - {"simulation", "components", "connections", "inputs", "record"})
     if unknown:
         raise InputError(f"{path}: unknown table [{unknown[0]}]; expected simulation, components, connections, "
                          "inputs, record")
-    sim = doc.get("simulation")
+    files = _Files(path.parent, confine)
+    scn = _simulation(doc.get("simulation"), path)
+    comps = doc.get("components")
+    if not isinstance(comps, dict) or not comps:
+        raise InputError(f"{path}: missing [components.NAME] tables")
+    for name, c in comps.items():
+        scn.components[name] = _component(name, c, f"{path}: [components.{name}]", files)
+    scn.connections.extend(_connections(doc.get("connections", []), path))
+    ins = doc.get("inputs", {})
+    if not isinstance(ins, dict):
+        raise InputError(f"{path}: inputs must be tables [inputs.\"comp.var\"]")
+    for ref, spec in ins.items():
+        scn.input_specs[ref] = _input(ref, spec, f"{path}: [inputs.\"{ref}\"]", files)
+    rec = doc.get("record")
+    if rec is not None:
+        scn.record = _record(rec, f"{path}: [record]")
+    return scn
+
+
+@dataclass(frozen=True)
+class _Files:
+    """Where the scenario's relative paths resolve (its folder), and the folder they must stay in (an unpacked
+    SSP package) or None."""
+
+    base: Path
+    confine: Path | None
+
+    def resolve(self, where: str, what: str, ref: str) -> Path:
+        p = (self.base / ref).resolve()
+        if self.confine is not None and not p.is_relative_to(self.confine.resolve()):
+            raise InputError(f"{where}: {what} {ref!r} resolves outside the package (refused)")
+        return p
+
+
+def _simulation(sim, path: Path) -> Scenario:
+    """The [simulation] table: step, stop, t0, algorithm (an empty `Scenario` holding them) and the options."""
     if not isinstance(sim, dict):
         raise InputError(f"{path}: missing [simulation] table (step, stop, algorithm)")
     where = f"{path}: [simulation]"
@@ -235,6 +263,12 @@ def scenario_from_dict(doc: dict, path: Path, confine: Path | None = None) -> Sc
     check_steps(where, step, stop, t0)
     if abs(n - round(n)) > 1e-9 * max(1.0, n):
         raise InputError(f"{where}: stop - t0 = {stop - t0} is not a whole number of steps of {step}")
+    return Scenario(path=path, step=step, stop=stop, algorithm=algorithm, t0=t0, options=_options(sim, where))
+
+
+def _options(sim: dict, where: str) -> dict:
+    """The run options of the [simulation] table (loops, loop_tolerance, extrapolation, realtime, fastpath,
+    order, bounds), each checked."""
     options = {k: sim[k] for k in ("loops", "loop_tolerance", "extrapolation", "realtime", "fastpath", "order")
                if k in sim}
     if "order" in options and not (isinstance(options["order"], list) and
@@ -262,50 +296,52 @@ def scenario_from_dict(doc: dict, path: Path, confine: Path | None = None) -> Sc
                                                         or not 0 <= ex <= 3):
         raise InputError(f"{where}: extrapolation must be an order 0..3 or a table {{\"comp.var\" = order}}, "
                          f"got {ex!r}")
-    scn = Scenario(path=path, step=step, stop=stop, algorithm=algorithm, t0=t0, options=options)
+    return options
 
-    comps = doc.get("components")
-    if not isinstance(comps, dict) or not comps:
-        raise InputError(f"{path}: missing [components.NAME] tables")
-    for name, c in comps.items():
-        where = f"{path}: [components.{name}]"
-        if not isinstance(c, dict):
-            raise InputError(f"{where}: must be a table")
-        if "." in name:
-            raise InputError(f"{where}: component names cannot contain '.'")
-        bad = sorted(set(c) - COMP_KEYS)
-        if bad:
-            raise InputError(f"{where}: unknown key {bad[0]!r}; keys: fmu or slave or actuator, parameters, rate")
-        kinds = [k for k in ("fmu", "slave", "actuator") if k in c]
-        if len(kinds) != 1:
-            raise InputError(f"{where}: needs exactly one of 'fmu = \"path\"', 'slave = \"name\"', "
-                             "'actuator = \"parameter set\"'")
-        kind = kinds[0]
-        src = c[kind]
-        if not isinstance(src, str) or not src:
-            raise InputError(f"{where}: {kind!r} must be a non-empty string")
-        params = c.get("parameters", {})
-        if not isinstance(params, dict):
-            raise InputError(f"{where}: parameters must be a table, e.g. parameters = {{ kp = 1.0 }}")
-        if kind == "fmu":
-            p = inside(where, "FMU", src, (base / src).resolve())
-            if not p.is_file():
-                raise InputError(f"{where}: FMU file {src!r} not found (looked for {p})")
-            src = str(p)
-        if kind == "slave":
-            params = {k: (str(inside(where, f"parameter {k!r}", v, (base / v).resolve()))
-                          if isinstance(v, str) and is_path_param(k) else v) for k, v in params.items()}
-        rate = c.get("rate", 1)
-        if isinstance(rate, bool) or not isinstance(rate, int) or rate < 1:
-            raise InputError(f"{where}: rate must be a positive integer, got {rate!r}")
-        fmi = c.get("fmi", 2)
-        if fmi not in (2, 3):
-            raise InputError(f"{where}: fmi must be 2 or 3, got {fmi!r}")
-        scn.components[name] = ComponentSpec(name, kind, src, dict(params), rate, fmi)
 
-    conns = doc.get("connections", [])
+def _component(name: str, c, where: str, files: _Files) -> ComponentSpec:
+    """One [components.NAME] table: an FMU file, a built-in slave (its path parameters resolved) or an actuator
+    parameter set, with its parameters, rate and FMI version."""
+    if not isinstance(c, dict):
+        raise InputError(f"{where}: must be a table")
+    if "." in name:
+        raise InputError(f"{where}: component names cannot contain '.'")
+    bad = sorted(set(c) - COMP_KEYS)
+    if bad:
+        raise InputError(f"{where}: unknown key {bad[0]!r}; keys: fmu or slave or actuator, parameters, rate")
+    kinds = [k for k in ("fmu", "slave", "actuator") if k in c]
+    if len(kinds) != 1:
+        raise InputError(f"{where}: needs exactly one of 'fmu = \"path\"', 'slave = \"name\"', "
+                         "'actuator = \"parameter set\"'")
+    kind = kinds[0]
+    src = c[kind]
+    if not isinstance(src, str) or not src:
+        raise InputError(f"{where}: {kind!r} must be a non-empty string")
+    params = c.get("parameters", {})
+    if not isinstance(params, dict):
+        raise InputError(f"{where}: parameters must be a table, e.g. parameters = {{ kp = 1.0 }}")
+    if kind == "fmu":
+        p = files.resolve(where, "FMU", src)
+        if not p.is_file():
+            raise InputError(f"{where}: FMU file {src!r} not found (looked for {p})")
+        src = str(p)
+    if kind == "slave":
+        params = {k: (str(files.resolve(where, f"parameter {k!r}", v))
+                      if isinstance(v, str) and is_path_param(k) else v) for k, v in params.items()}
+    rate = c.get("rate", 1)
+    if isinstance(rate, bool) or not isinstance(rate, int) or rate < 1:
+        raise InputError(f"{where}: rate must be a positive integer, got {rate!r}")
+    fmi = c.get("fmi", 2)
+    if fmi not in (2, 3):
+        raise InputError(f"{where}: fmi must be 2 or 3, got {fmi!r}")
+    return ComponentSpec(name, kind, src, dict(params), rate, fmi)
+
+
+def _connections(conns, path: Path) -> list[tuple[str, str]]:
+    """The [[connections]] array: (from, to) pairs of "comp.var" names."""
     if not isinstance(conns, list):
         raise InputError(f"{path}: connections must be an array of tables: [[connections]] from = ..., to = ...")
+    out: list[tuple[str, str]] = []
     for i, cn in enumerate(conns, start=1):
         where = f"{path}: connection {i}"
         if not isinstance(cn, dict) or set(cn) != {"from", "to"}:
@@ -314,43 +350,38 @@ def scenario_from_dict(doc: dict, path: Path, confine: Path | None = None) -> Sc
             raise InputError(f"{where}: 'from' and 'to' must be strings 'comp.var'")
         split_name(cn["from"], f"{where}: ")
         split_name(cn["to"], f"{where}: ")
-        scn.connections.append((cn["from"], cn["to"]))
+        out.append((cn["from"], cn["to"]))
+    return out
 
-    ins = doc.get("inputs", {})
-    if not isinstance(ins, dict):
-        raise InputError(f"{path}: inputs must be tables [inputs.\"comp.var\"]")
-    for ref, spec in ins.items():
-        where = f"{path}: [inputs.\"{ref}\"]"
-        split_name(ref, f"{where}: ")
-        if not isinstance(spec, dict):
-            raise InputError(f"{where}: must be a table with 'file' or 'signal'")
-        if ("file" in spec) == ("signal" in spec):
-            raise InputError(f"{where}: needs exactly one of 'file = \"x.csv\"' or 'signal = \"sine\"'")
-        if "file" in spec:
-            if set(spec) != {"file"}:
-                raise InputError(f"{where}: a file input takes no other keys, got {sorted(set(spec) - {'file'})}")
-            f = spec["file"]
-            if not isinstance(f, str):
-                raise InputError(f"{where}: file must be a path string")
-            fp = inside(where, "input file", f, (base / f).resolve())
-            if not fp.is_file():
-                raise InputError(f"{where}: input file {f!r} not found (looked for {fp})")
-            fn = load_table_csv(fp)
-            scn.input_specs[ref] = InputSpec(ref, "file", file=str(fp), function=fn)
-        else:
-            kind = spec["signal"]
-            params = {k: v for k, v in spec.items() if k != "signal"}
-            fn = make_signal(kind, where=where, **params)
-            scn.input_specs[ref] = InputSpec(ref, "signal", signal=kind, params=params, function=fn)
 
-    rec = doc.get("record")
-    if rec is not None:
-        where = f"{path}: [record]"
-        if not isinstance(rec, dict) or set(rec) != {"variables"} or not isinstance(rec["variables"], list) \
-                or not all(isinstance(v, str) for v in rec["variables"]):
-            raise InputError(f"{where}: expected variables = [\"comp.var\", ...]")
-        scn.record = list(rec["variables"])
-    return scn
+def _input(ref: str, spec, where: str, files: _Files) -> InputSpec:
+    """One [inputs."comp.var"] table: a CSV file (held table) or a built-in signal with its parameters."""
+    split_name(ref, f"{where}: ")
+    if not isinstance(spec, dict):
+        raise InputError(f"{where}: must be a table with 'file' or 'signal'")
+    if ("file" in spec) == ("signal" in spec):
+        raise InputError(f"{where}: needs exactly one of 'file = \"x.csv\"' or 'signal = \"sine\"'")
+    if "file" in spec:
+        if set(spec) != {"file"}:
+            raise InputError(f"{where}: a file input takes no other keys, got {sorted(set(spec) - {'file'})}")
+        f = spec["file"]
+        if not isinstance(f, str):
+            raise InputError(f"{where}: file must be a path string")
+        fp = files.resolve(where, "input file", f)
+        if not fp.is_file():
+            raise InputError(f"{where}: input file {f!r} not found (looked for {fp})")
+        return InputSpec(ref, "file", load_table_csv(fp), file=str(fp))
+    kind = spec["signal"]
+    params = {k: v for k, v in spec.items() if k != "signal"}
+    return InputSpec(ref, "signal", make_signal(kind, where=where, **params), signal=kind, params=params)
+
+
+def _record(rec, where: str) -> list[str]:
+    """The [record] table: the variables to record."""
+    if not isinstance(rec, dict) or set(rec) != {"variables"} or not isinstance(rec["variables"], list) \
+            or not all(isinstance(v, str) for v in rec["variables"]):
+        raise InputError(f"{where}: expected variables = [\"comp.var\", ...]")
+    return list(rec["variables"])
 
 
 def scenario_to_dict(scn: Scenario, relative_to: Path | None = None) -> dict:
