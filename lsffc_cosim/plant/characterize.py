@@ -36,7 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import replacing, write_json
+from ..atomic import json_safe, write_json
+from ..figures import save_png, subplots
 from ..errors import InputError
 from ..progress import Progress
 
@@ -221,13 +222,13 @@ def measure(fmu, config: CharacterizationConfig | None = None, overrides: dict |
     report = partial or (lambda res: None)
     result["valve_loops"] = loops("valve", cfg.valve_amplitudes_pct, cfg.loop_hz, False, "u_valve", "spool",
                                   plant.rated_command)
-    report(_finite(result))
+    report(json_safe(result))
     result["velocity_loops"] = loops("velocity", cfg.velocity_amplitudes_pct, cfg.velocity_hz, False, "u_valve",
                                      "xdot", plant.rated_command)
-    report(_finite(result))
+    report(json_safe(result))
     result["position_loops"] = loops("position", cfg.position_amplitudes_pct, cfg.loop_hz, True, "x_ref", "x",
                                      plant.x_max)
-    report(_finite(result))
+    report(json_safe(result))
     fr = []
     for pct in cfg.fr_amplitudes_pct:
         amp = pct / 100 * plant.x_max
@@ -251,7 +252,7 @@ def measure(fmu, config: CharacterizationConfig | None = None, overrides: dict |
     widest = max(result["valve_loops"], key=lambda r: r["amplitude"])
     result["valve_loop_width_pct"] = widest["width_pct_of_range"]
     bar.close("done")
-    return _finite(result), traces
+    return json_safe(result), traces  # NaN (a loop that does not cross) -> None: standard JSON
 
 
 def characterize(fmu, out_dir=None, config: CharacterizationConfig | None = None, overrides: dict | None = None,
@@ -282,31 +283,10 @@ def characterize(fmu, out_dir=None, config: CharacterizationConfig | None = None
     return result
 
 
-def _finite(obj):
-    """NaN (a loop that does not cross) -> None, so the JSON stays standard."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    return obj
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_loops(results: dict, path, dpi: int = 70) -> Path:
     """One row of three loop panels (spool vs command, velocity vs command, x - x_ref vs x_ref) per entry of
     ``results`` (label -> (result dict, traces)); written atomically."""
-    plt = _plt()
-    fig, axes = plt.subplots(len(results), 3, figsize=(11, 3.2 * len(results)), squeeze=False)
+    fig, axes = subplots(len(results), 3, figsize=(11, 3.2 * len(results)), squeeze=False)
     for row, (label, (res, traces)) in zip(axes, results.items()):
         unit = res["command_unit"]
         rated = res["rated_command"]
@@ -326,15 +306,11 @@ def plot_loops(results: dict, path, dpi: int = 70) -> Path:
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7)
     fig.tight_layout()
-    with replacing(path) as part:
-        fig.savefig(part, dpi=dpi, format="png")
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=dpi)
 
 
 def plot_frequency_response(res: dict, path) -> Path:
-    plt = _plt()
-    fig, (ag, ap) = plt.subplots(2, 1, figsize=(6, 5.5), sharex=True)
+    fig, (ag, ap) = subplots(2, 1, figsize=(6, 5.5), sharex=True)
     for fr in res["frequency_response"]:
         f = [p["frequency_hz"] for p in fr["points"]]
         label = f"{1e3 * fr['amplitude_m']:g} mm ({fr['amplitude_pct']:g} % x_max)"
@@ -346,7 +322,4 @@ def plot_frequency_response(res: dict, path) -> Path:
         ax.grid(True, which="both", alpha=0.3)
     ag.legend(fontsize=8)
     fig.tight_layout()
-    with replacing(path) as part:
-        fig.savefig(part, dpi=80, format="png")
-    plt.close(fig)
-    return Path(path)
+    return save_png(fig, path, dpi=80)
