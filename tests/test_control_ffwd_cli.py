@@ -64,7 +64,7 @@ def test_train_bad_input_exits_2_naming_the_problem(tmp_path, capsys):
     (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
     assert _train(tmp_path, data=tmp_path / "bad.csv") == 2
     err = capsys.readouterr().err
-    assert "row 6" in err and "v_cmd" in err
+    assert "line 6 (data row " in err and "column 'v_cmd': 'abc' is not a number" in err
     lines = (tmp_path / "log.csv").read_text().splitlines()
     del lines[300]
     (tmp_path / "gap.csv").write_text("\n".join(lines) + "\n")

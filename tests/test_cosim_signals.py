@@ -53,10 +53,10 @@ def test_bad_signal_parameters_are_named(kind, params, msg):
 def test_csv_table_errors_name_file_and_row(tmp_path):
     p = tmp_path / "x.csv"
     p.write_text("time,x\n0,1\n0.5,abc\n")
-    with pytest.raises(InputError, match=r"x\.csv, row 3: not a number"):
+    with pytest.raises(InputError, match=r"x\.csv: line 3 \(data row 2\), column 'x': 'abc' is not a number"):
         load_table_csv(p)
     p.write_text("time,x\n0,1\n0,2\n")
-    with pytest.raises(InputError, match=r"row 3: time 0\.0 is not after"):
+    with pytest.raises(InputError, match=r"line 3 \(data row 2\): time 0\.0 is not after"):
         load_table_csv(p)
     p.write_text("time,x\n0,1\n0.5,2\n")
     assert load_table_csv(p)(np.array([0.2, 0.7])).tolist() == [1, 2]

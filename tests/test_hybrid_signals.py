@@ -38,10 +38,10 @@ def test_bad_records_name_the_problem(tmp_path):
     with pytest.raises(InputError, match="header"):
         load_record(f)
     f.write_text("t,a\n0,1\n0.1,x\n")
-    with pytest.raises(InputError, match="row 3"):
+    with pytest.raises(InputError, match=r"line 3 \(data row 2\), column 'a': 'x' is not a number"):
         load_record(f)
     f.write_text("t,a\n0,1\n0.1,2\n0.1,3\n")
-    with pytest.raises(InputError, match="row 4"):
+    with pytest.raises(InputError, match=r"not strictly increasing at line 4 \(data row 3\)"):
         load_record(f)
     with pytest.raises(FileNotFoundError, match="nosuch"):
         load_record("nosuch")

@@ -8,14 +8,13 @@ row of units right under the header (``s``/``ms`` for time, ``m``/``mm`` for x) 
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import os
 import textwrap
 from pathlib import Path
 
 import numpy as np
 
+from ..csvtable import read_csv
 from ..errors import InputError
 from ..memory import check_fits
 from ..progress import log
@@ -97,59 +96,12 @@ def read_columns(path: str | os.PathLike, names: list[str]) -> tuple[dict[str, n
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"--data: no such file {path}")
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            lines = fh.read().splitlines()
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a text CSV file ({exc.reason})") from None
-    start = 0
-    while start < len(lines) and (not lines[start].strip() or lines[start].lstrip().startswith("#")):
-        start += 1                                     # comment / metadata lines before the header
-    if start == len(lines):
-        raise InputError(f"{path}: empty file (expected a header row naming the columns)")
-    try:
-        dialect = csv.Sniffer().sniff(lines[start], delimiters=",;\t")
-    except csv.Error:
-        dialect = csv.excel
-    try:
-        rows = list(csv.reader(lines[start:], dialect))
-    except csv.Error as exc:
-        raise InputError(f"{path}: malformed CSV ({exc})") from None
-    header = [h.strip() for h in rows[0]]
-    index = {}
-    for name in names:
-        if name not in header:
-            raise InputError(f"{path}: no column {name!r} (columns: {', '.join(header)})")
-        index[name] = header.index(name)
-    units: dict[str, str] = {}
-    first = 1
-    if len(rows) > 1 and rows[1] and not all(_is_number(c) for c in rows[1] if c.strip()):
-        units = {n: (rows[1][j].strip() if j < len(rows[1]) else "") for n, j in index.items()}
-        first = 2                                      # a units row (e.g. "s,mm,V")
-    cols: dict[str, list[float]] = {n: [] for n in names}
-    for k, row in enumerate(rows[first:], start=first):
-        lineno = start + k + 1
-        if not row or all(not c.strip() for c in row):
-            continue
-        for name, j in index.items():
-            if j >= len(row):
-                raise InputError(f"{path}, row {lineno}: missing value for column {name!r}")
-            try:
-                v = float(row[j])
-            except ValueError:
-                raise InputError(f"{path}, row {lineno}, column {name!r}: not a number: {row[j]!r}") from None
-            if not math.isfinite(v):
-                raise InputError(f"{path}, row {lineno}, column {name!r}: value must be finite")
-            cols[name].append(v)
-    return {n: np.asarray(v, float) for n, v in cols.items()}, units
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
+    table = read_csv(path, comments=True, units="optional", delimiters=",;\t")
+    index = {name: table.index(name) for name in names}
+    units = {} if table.units is None else {n: (table.units[j] if j < len(table.units) else "")
+                                            for n, j in index.items()}
+    values = table.numbers(list(index.values()))
+    return {n: values[:, c].copy() for c, n in enumerate(index)}, units
 
 
 def _factor(table: dict[str, float], unit: str, what: str, where: str) -> float:

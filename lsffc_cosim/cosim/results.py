@@ -14,6 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..csvtable import read_csv
 from ..errors import InputError
 
 
@@ -97,12 +98,8 @@ class CSVWriter:
 
 def read_results_csv(path: str | Path) -> Results:
     """Read a results CSV written by `CSVWriter` back into `Results`."""
-    path = Path(path)
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh), None)
-    if not header or header[0] != "time":
-        raise InputError(f"{path}: not a results file (first column must be 'time')")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.size == 0:
-        data = np.zeros((0, len(header)))
-    return Results(data[:, 0].copy(), header[1:], data[:, 1:].copy())
+    table = read_csv(path, what="results file", strict=True)
+    if table.names[0] != "time":
+        raise InputError(f"{table.path}: not a results file (first column must be 'time')")
+    data = table.numbers(finite=False)  # a diverged run's last rows may hold inf/NaN
+    return Results(data[:, 0].copy(), table.names[1:], data[:, 1:].copy())

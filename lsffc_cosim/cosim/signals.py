@@ -20,13 +20,13 @@ output ``y``. Kinds and parameters (SI units, seconds and hertz):
 """
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from ..csvtable import read_csv
 from ..errors import InputError
 from .slave import Slave
 
@@ -166,40 +166,16 @@ def load_table_csv(path: str | Path, where: str | None = None) -> Signal:
     where = where or str(path)
     if not path.is_file():
         raise FileNotFoundError(f"{where}: input file {path} not found")
-    times: list[float] = []
-    values: list[float] = []
-    try:
-        return _read_table(path, where, times, values)
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
-    except csv.Error as exc:
-        raise InputError(f"{path}: malformed CSV ({exc})") from None
-
-
-def _read_table(path: Path, where: str, times: list, values: list) -> Signal:
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        rows = csv.reader(fh)
-        header = next(rows, None)
-        if header is None or len(header) < 2:
-            raise InputError(f"{path}: expected a header row with at least two columns (time, value)")
-        for lineno, row in enumerate(rows, start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if len(row) < 2:
-                raise InputError(f"{path}, row {lineno}: expected two columns, got {len(row)}")
-            try:
-                tv, vv = float(row[0]), float(row[1])
-            except ValueError:
-                raise InputError(f"{path}, row {lineno}: not a number: {row[:2]!r}") from None
-            if not (math.isfinite(tv) and math.isfinite(vv)):
-                raise InputError(f"{path}, row {lineno}: values must be finite")
-            if times and tv <= times[-1]:
-                raise InputError(f"{path}, row {lineno}: time {tv} is not after the previous {times[-1]}")
-            times.append(tv)
-            values.append(vv)
-    if not times:
+    table = read_csv(path, min_columns=2)
+    if not table.rows:
         raise InputError(f"{path}: no data rows")
-    return make_signal("table", where=where, time=times, value=values)
+    tv = table.numbers([0, 1])
+    t, v = tv[:, 0], tv[:, 1]
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise InputError(f"{table.where(k)}: time {t[k]} is not after the previous {t[k - 1]}")
+    return make_signal("table", where=where, time=t.tolist(), value=v.tolist())
 
 
 class SignalSlave(Slave):

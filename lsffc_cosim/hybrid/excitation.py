@@ -7,13 +7,13 @@ synthetic test inputs. Every random choice takes a seed.
 """
 from __future__ import annotations
 
-import csv
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .. import csvtable
 from ..errors import InputError
 from ..paths import MODELS_DIR
 
@@ -54,12 +54,12 @@ class GroundMotion:
 
 
 def _check(t, a, source, rows=None) -> GroundMotion:
-    """``rows``: the file row of each sample, for messages (default: data row numbers from 1)."""
+    """``rows``: the file line of each sample, for messages (default: data row numbers from 1)."""
     t = np.asarray(t, dtype=float)
     a = np.asarray(a, dtype=float)
     if t.size < 2:
         raise InputError(f"{source}: a ground motion needs at least 2 samples, got {t.size}")
-    where = (lambda i: f"row {rows[i]}") if rows is not None else (lambda i: f"data row {i + 1}")
+    where = (lambda i: f"line {rows[i]} (data row {i + 1})") if rows is not None else (lambda i: f"data row {i + 1}")
     bad = np.flatnonzero(~np.isfinite(t) | ~np.isfinite(a))
     if bad.size:
         raise InputError(f"{source}: non-finite value at {where(bad[0])}")
@@ -70,38 +70,11 @@ def _check(t, a, source, rows=None) -> GroundMotion:
 
 
 def read_csv(path) -> GroundMotion:
-    """CSV with a header row; column 1 time in s, column 2 acceleration in m/s^2."""
-    path = Path(path)
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
-    except csv.Error as exc:
-        raise InputError(f"{path}: malformed CSV ({exc})") from None
-    if not rows:
-        raise InputError(f"{path}: empty file")
-    header = rows[0]
-    try:
-        float(header[0])
-        numeric_header = True
-    except (ValueError, IndexError):
-        numeric_header = False
-    if numeric_header:
-        raise InputError(f"{path}: row 1 must be a header (e.g. time_s,ground_accel_m_per_s2), found numbers")
-    t, a, where = [], [], []
-    for i, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) < 2:
-            raise InputError(f"{path}: row {i} has {len(row)} column(s), need time and acceleration")
-        try:
-            t.append(float(row[0]))
-            a.append(float(row[1]))
-            where.append(i)
-        except ValueError:
-            raise InputError(f"{path}: row {i} is not numeric: {','.join(row)[:60]!r}") from None
-    return _check(t, a, str(path), where)
+    """CSV with a header row (e.g. ``time_s,ground_accel_m_per_s2``); column 1 time in s, column 2 acceleration in
+    m/s^2."""
+    table = csvtable.read_csv(path, what="ground motion", named=True, min_columns=2)
+    ta = table.numbers([0, 1], finite=False)  # non-finite values: _check names them, as for every record format
+    return _check(ta[:, 0], ta[:, 1], str(table.path), table.lines)
 
 
 _AT2_DT = re.compile(r"NPTS\s*=\s*(\d+)\s*,?\s*DT\s*=\s*([0-9.Ee+-]+)", re.IGNORECASE)

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import replacing
+from ..csvtable import read_csv
 from ..errors import InputError
 
 MAGIC = "# lsffc-cosim rig log 1"
@@ -100,14 +101,6 @@ class RigLog:
         return len(self.time)
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def _parse_meta_value(text: str):
     try:
         return float(text)
@@ -117,46 +110,20 @@ def _parse_meta_value(text: str):
 
 def read_log(path, expected_rate_hz: float | None = None) -> RigLog:
     """Read and validate one log file; see the module docstring for the format."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: log file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (spreadsheet export) is not data
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
-    lines = text.splitlines()
+    table = read_csv(path, what="log file", comments=True, named=True, unique=True, units="required", strict=True)
+    path = table.path
     meta: dict = {}
-    i = 0
-    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
-        body = lines[i].strip().lstrip("#").strip()
+    for line, body in table.comments:
         if "=" in body:
             key, _, value = body.partition("=")
             key = key.strip()
             if not key:
-                raise InputError(f"{path}: line {i + 1}: metadata line has no key: {lines[i]!r}")
+                raise InputError(f"{path}: line {line}: metadata line has no key: {body!r}")
             meta[key] = _parse_meta_value(value.strip())
             if isinstance(meta[key], float) and not math.isfinite(meta[key]):
-                raise InputError(f"{path}: line {i + 1}: metadata {key!r} must be a finite number, got "
+                raise InputError(f"{path}: line {line}: metadata {key!r} must be a finite number, got "
                                  f"{value.strip()!r}")
-        i += 1
-    if i >= len(lines):
-        raise InputError(f"{path}: no column line (header with column names) found")
-    names = [c.strip() for c in lines[i].split(",")]
-    name_line = i + 1
-    if _is_number(names[0]):
-        raise InputError(f"{path}: line {name_line}: expected column names, found numbers {lines[i]!r}")
-    if any(not n for n in names):
-        raise InputError(f"{path}: line {name_line}: empty column name in header {lines[i]!r}")
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise InputError(f"{path}: line {name_line}: duplicate column(s) {', '.join(dup)}")
-    i += 1
-    if i >= len(lines):
-        raise InputError(f"{path}: line {name_line + 1}: missing units line after the column names")
-    units = [u.strip() for u in lines[i].split(",")]
-    unit_line = i + 1
-    if len(units) != len(names):
-        raise InputError(f"{path}: line {unit_line}: {len(units)} units for {len(names)} columns")
+    names, units, unit_line = table.names, table.units or [], table.units_line
     for name, unit in zip(names, units):
         if name in UNITS and unit not in UNITS[name]:
             raise InputError(f"{path}: line {unit_line}, column {name!r}: unit {unit!r} not accepted; "
@@ -164,32 +131,9 @@ def read_log(path, expected_rate_hz: float | None = None) -> RigLog:
         if not unit:
             raise InputError(f"{path}: line {unit_line}, column {name!r}: empty unit")
     _check_required(path, names, meta)
-
-    data_lines = lines[i + 1:]
-    ncol = len(names)
-    values = np.empty((len(data_lines), ncol))
-    nrow = 0
-    for k, line in enumerate(data_lines):
-        lineno = unit_line + 1 + k
-        if not line.strip():
-            continue
-        cells = line.split(",")
-        if len(cells) != ncol:
-            raise InputError(f"{path}: line {lineno} (data row {nrow + 1}): {len(cells)} cells for {ncol} columns")
-        for j, cell in enumerate(cells):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise InputError(f"{path}: line {lineno} (data row {nrow + 1}), column {names[j]!r}: "
-                                 f"{cell.strip()!r} is not a number") from None
-            if not math.isfinite(v):
-                raise InputError(f"{path}: line {lineno} (data row {nrow + 1}), column {names[j]!r}: "
-                                 f"value {cell.strip()!r} is not finite")
-            values[nrow, j] = v
-        nrow += 1
-    values = values[:nrow]
-    # line number of each data row, for the time checks below
-    row_lines = [unit_line + 1 + k for k, line in enumerate(data_lines) if line.strip()]
+    values = table.numbers()
+    nrow = len(table)
+    row_lines = table.lines  # line number of each data row, for the time checks below
     if nrow < 3:
         raise InputError(f"{path}: only {nrow} data rows; a log needs at least 3")
 
