@@ -150,7 +150,7 @@ def read_csv(path: str | Path, *, what: str = "", units: Literal["none", "option
             raise InputError(f"{path}: line {table.units_line}: {len(table.units)} units for {len(names)} columns")
         first = 2
     for k, row in enumerate(rows[first:], start=first):
-        if not row or all(not c.strip() for c in row):
+        if not row or not (row[0].strip() or any(c.strip() for c in row)):  # a blank row (the first test: speed)
             continue
         if strict and len(row) != len(names):
             raise InputError(f"{path}: line {header_line + k} (data row {len(table.rows) + 1}): {len(row)} cells "
