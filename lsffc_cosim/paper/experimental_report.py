@@ -149,28 +149,33 @@ def _md_sensitivity(sens: dict) -> list[str]:
     """Kernel (Fig. 20) and neuron (Fig. 21) sensitivity, with the paper's findings beside ours."""
     md: list[str] = []
     if sens["kernel"]:
-        md += ["## Kernel sensitivity (Model 2 linear vs Model 8 RBF, Fig. 20)", "",
-               "| Model | Kernel | NE Data #9 (trained) (%) | NE Data #14 (trained) (%) | NE Data #10 (%) | "
-               "Mean NE Data #9-14 (%) | Fit (s) | Step (us) |", "|---|---|---|---|---|---|---|---|"]
-        for k in sens["kernel"]:
-            md.append(f"| {k['model']} | {k['kernel']} | {_fmt(k['ne_trained_pct'][0])} | "
-                      f"{_fmt(k['ne_trained_pct'][1])} | {_fmt(k['ne_data10_pct'])} | {_fmt(k['mean_ne_pct'])} | "
-                      f"{_fmt(k['fit_s'])} | {_fmt(k['step_us'], 1)} |")
-        md += ["", "Paper: the RBF model fits its training data more closely but predicts other excitations worse. "
-                   "Ours: " + "; ".join(f for f in sens["findings"] if f.startswith("kernel")) + ".", ""]
+        md += _md_section(
+            "## Kernel sensitivity (Model 2 linear vs Model 8 RBF, Fig. 20)",
+            ["Model", "Kernel", "NE Data #9 (trained) (%)", "NE Data #14 (trained) (%)", "NE Data #10 (%)",
+             "Mean NE Data #9-14 (%)", "Fit (s)", "Step (us)"],
+            [[k["model"], k["kernel"], _fmt(k["ne_trained_pct"][0]), _fmt(k["ne_trained_pct"][1]),
+              _fmt(k["ne_data10_pct"]), _fmt(k["mean_ne_pct"]), _fmt(k["fit_s"]), _fmt(k["step_us"], 1)]
+             for k in sens["kernel"]],
+            "Paper: the RBF model fits its training data more closely but predicts other excitations worse. "
+            "Ours: " + "; ".join(f for f in sens["findings"] if f.startswith("kernel")) + ".")
     if sens["neurons"]:
-        md += ["## Neuron sensitivity (Models 5, 6, 2, 7: 10, 50, 100, 150 stop operators, Fig. 21)", "",
-               "| Model | Neurons | NE Data #9 (%) | NE Data #14 (%) | Mean NE Data #9-14 (%) | Fit (s) | "
-               "Predict (us/sample) | Step (us) |", "|---|---|---|---|---|---|---|---|"]
-        for k in sens["neurons"]:
-            md.append(f"| {k['model']} | {k['n_neurons']} | {_fmt(k['ne_data9_pct'])} | {_fmt(k['ne_data14_pct'])} | "
-                      f"{_fmt(k['mean_ne_pct'])} | {_fmt(k['fit_s'])} | {_fmt(k['predict_us_per_sample'], 3)} | "
-                      f"{_fmt(k['step_us'], 1)} |")
-        md += ["", "Paper: 10 neurons overshoot, 50 and 100 agree with the reference, more neurons add high-frequency "
-                   "error and cost; 100 chosen. Ours: "
-               + "; ".join(f for f in sens["findings"] if f.startswith("neurons"))
-               + ". Fit time includes the CSA + Nelder-Mead tuning; step = one streaming prediction (Python).", ""]
+        md += _md_section(
+            "## Neuron sensitivity (Models 5, 6, 2, 7: 10, 50, 100, 150 stop operators, Fig. 21)",
+            ["Model", "Neurons", "NE Data #9 (%)", "NE Data #14 (%)", "Mean NE Data #9-14 (%)", "Fit (s)",
+             "Predict (us/sample)", "Step (us)"],
+            [[k["model"], k["n_neurons"], _fmt(k["ne_data9_pct"]), _fmt(k["ne_data14_pct"]), _fmt(k["mean_ne_pct"]),
+              _fmt(k["fit_s"]), _fmt(k["predict_us_per_sample"], 3), _fmt(k["step_us"], 1)]
+             for k in sens["neurons"]],
+            "Paper: 10 neurons overshoot, 50 and 100 agree with the reference, more neurons add high-frequency "
+            "error and cost; 100 chosen. Ours: " + "; ".join(f for f in sens["findings"] if f.startswith("neurons"))
+            + ". Fit time includes the CSA + Nelder-Mead tuning; step = one streaming prediction (Python).")
     return md
+
+
+def _md_section(title: str, header: list[str], rows: list[list], note: str) -> list[str]:
+    """A Markdown section: title, a table (``header``, ``rows`` of cells) and a closing paragraph."""
+    return [title, "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(str(c) for c in r) + " |" for r in rows), "", note, ""]
 
 
 def _md_reference_voltage(leak: dict | None, rows: list[dict]) -> list[str]:
