@@ -75,6 +75,24 @@ def test_cli_surface(tmp_path, capsys):
     f.write_text("x")
     assert main(["paper", "numerical", "--out", str(f), "--quiet"]) == 2
     assert "not a folder" in capsys.readouterr().err
+    for bad, msg in (("0", "must be >= 1, got 0"), ("two", "not an integer: 'two'")):
+        with pytest.raises(SystemExit) as e:
+            main(["paper", "numerical", "--jobs", bad, "--out", str(tmp_path / "j"), "--quiet"])
+        assert e.value.code == 2 and f"--jobs: {msg}" in capsys.readouterr().err
+    assert not (tmp_path / "j").exists()
+
+
+def test_study_config_refuses_bad_jobs_and_closed_loop_variants(tmp_path):
+    from dataclasses import replace
+
+    from lsffc_cosim.errors import InputError
+    from lsffc_cosim.paper.numerical import StudyConfig, run_numerical_study
+
+    for cfg, msg in ((replace(StudyConfig(), jobs=0), "jobs must be a whole number >= 1"),
+                     (replace(StudyConfig(), closedloop_variants=("nope",)), "closedloop_variants ['nope']")):
+        with pytest.raises(InputError, match=msg.replace("[", r"\[").replace("]", r"\]")):
+            run_numerical_study(tmp_path / "o", progress=False, config=cfg)
+        assert not (tmp_path / "o").exists()
 
 
 def test_best_variant_is_chosen_on_training_costs_only():

@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 
 from ..progress import log
-from .options import add_output_arguments
+from .options import add_output_arguments, count
 from .timings import RUN_TIMES
 
 
@@ -38,7 +38,7 @@ def register(subparsers) -> None:
                    help="factor on every protocol voltage: a number, or auto (shrink them where the largest open-loop "
                         "displacement of the set's linear model exceeds 70 %% of its working range, min(stroke, "
                         "A p_s / k)); default 1 for sharghi2020 (Table 1 as published), auto for any other set")
-    n.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
+    n.add_argument("--jobs", type=count, default=None, metavar="N",
                    help="worker processes for the fits and runs (default: min(2, CPU count)); the results do not "
                         "depend on it")
     n.set_defaults(func=_numerical)
@@ -50,18 +50,6 @@ def register(subparsers) -> None:
     else:
         exp.register(studies)
     p.set_defaults(func=lambda args: _no_study(p, args))
-
-
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
-    return n
 
 
 def _no_study(parser, args) -> int:
