@@ -157,3 +157,15 @@ def test_results_do_not_depend_on_the_worker_count(tmp_path):
     # closedloop_variants None: those of CLOSEDLOOP_VARIANTS that are configured
     assert one["closedloop"]["variants"] == ["linear-lags5"]
     assert "lssvm_linear-lags5_closedloop_max_steady_ne_pct" in one["rows"][0]
+
+
+def test_a_failing_work_unit_stops_the_study_and_its_workers(tmp_path):
+    import multiprocessing
+
+    small = _reduced_config()
+    bad = {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": -3, "tune": False}, "description": "bad"}
+    cfg = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10,
+                  variants={"bad": bad}, closedloop_variants=(), jobs=2)
+    with pytest.raises(ValueError, match="lags"):
+        run_numerical_study(tmp_path / "o", progress=False, config=cfg)
+    assert multiprocessing.active_children() == []

@@ -507,9 +507,16 @@ class _Pool:
             return f
         return self._ex.submit(fn, *args)
 
-    def close(self):
-        if self._ex is not None:
-            self._ex.shutdown(wait=True, cancel_futures=True)
+    def close(self, abort: bool = False):
+        """Wait for the workers to end; ``abort`` (an error or a signal is on its way up): stop them now."""
+        if self._ex is None:
+            return
+        procs = list((getattr(self._ex, "_processes", None) or {}).values()) if abort else []
+        for proc in procs:
+            proc.terminate()
+        self._ex.shutdown(wait=not abort, cancel_futures=True)
+        for proc in procs:
+            proc.join(5.0)
 
 
 def _jobs(cfg: StudyConfig) -> int:
@@ -646,8 +653,10 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         for f in figures:
             f.result()
         lap("figures_s", t0)
-    finally:
-        pool.close()
+    except BaseException:
+        pool.close(abort=True)
+        raise
+    pool.close()
     summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
     summary["elapsed_s"] = time.perf_counter() - t_start
     summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
