@@ -516,7 +516,10 @@ class _Pool:
             proc.terminate()
         self._ex.shutdown(wait=not abort, cancel_futures=True)
         for proc in procs:
-            proc.join(5.0)
+            proc.join(2.0)
+            if proc.is_alive():   # a master run in the worker turns SIGTERM into that unit's exception
+                proc.kill()
+                proc.join(2.0)
 
 
 def _jobs(cfg: StudyConfig) -> int:
