@@ -41,6 +41,12 @@ def register(subparsers) -> None:
     n.add_argument("--jobs", type=count, default=None, metavar="N",
                    help="worker processes for the fits and runs (default: min(2, CPU count)); the results do not "
                         "depend on it")
+    n.add_argument("--selection", choices=("voltage-cv", "displacement-cv"), default=None,
+                   help="how the best variants (open loop, + P loop, closed loop) are chosen on training data: "
+                        "voltage-cv, the lowest out-of-sample error of each variant's own hyper-parameter search; "
+                        "displacement-cv, the lowest max steady NE of its feed-forward run through the plant on a "
+                        "held-out training record (2-fold by record, linear-kernel candidates); default: the study's "
+                        "(StudyConfig.selection)")
     n.set_defaults(func=_numerical)
     try:
         exp = importlib.import_module(f"{__package__}.paper_experimental")
@@ -61,7 +67,8 @@ def _numerical(args) -> int:
     from ..paper.numerical import run_numerical_study
 
     summary = run_numerical_study(args.out, quick=args.quick, progress=not args.quiet, plant=args.plant,
-                                  variant=args.variant, voltage_scale=args.voltage_scale, jobs=args.jobs)
+                                  variant=args.variant, voltage_scale=args.voltage_scale, jobs=args.jobs,
+                                  selection=args.selection)
     for r in summary["rows"]:
         log(f"model {r['model']} Data #{r['test']}: PIDF {r['pid_max_steady_ne_pct']:.3f} %  "
             f"LS-SVM {r['lssvm_max_steady_ne_pct']:.3f} %", not args.quiet)

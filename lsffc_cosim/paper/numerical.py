@@ -144,6 +144,10 @@ class StudyConfig:
     #: study before the batch runs, ~2x the cost of an RBF run); False: blocked products, equal to round-off
     #: (the study's figures move by up to ~5e-8 relative, i.e. ~1e-12 of the peak displacement)
     exact_commands: bool = False
+    #: how the best variants (open loop, + P loop, closed loop) are chosen on training data, `SELECTIONS`
+    selection: str = "voltage-cv"
+    #: the candidates of "displacement-cv"; None: the linear-kernel variants (see `DISPLACEMENT_CV_RULE`)
+    selection_variants: tuple | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -160,6 +164,8 @@ class StudyConfig:
             "seed": self.seed, "voltage_scale": self.voltage_scale,
             "exact_commands": self.exact_commands,
             "closedloop_variants": None if self.closedloop_variants is None else list(self.closedloop_variants),
+            "selection": self.selection,
+            "selection_variants": None if self.selection_variants is None else list(self.selection_variants),
         }
 
 
@@ -392,6 +398,42 @@ SELECTION_RULE = ("lowest geometric mean over the models of the hyper-parameter 
                   "MSE (V^2; the variant's own CV or leave-one-out cost), i.e. training data only, never a test set")
 
 
+#: The training-data selection rules: "voltage-cv" (`SELECTION_RULE`: the variant's own hyper-parameter search
+#: cost), "displacement-cv" (`DISPLACEMENT_CV_RULE`: its feed-forward run through the plant on a held-out training
+#: record).
+SELECTIONS = ("voltage-cv", "displacement-cv")
+DISPLACEMENT_CV_RULE = (
+    "lowest geometric mean over the models and folds of the max steady NE (Eq. 7, %) on a held-out training record: "
+    "for each model, each candidate is fitted on its training records but one and its feed-forward is run through "
+    "the plant FMU (open loop, with the P loop, or on the closed loop: as in the study) on the held-out one, each "
+    "record held out once; training data only, never a test set")
+
+
+def selection_folds(train: tuple) -> list[tuple[tuple, object]]:
+    """(fit records, held-out record) of "displacement-cv": every training record held out once, the model fitted
+    on the others (2 records: fit on one, run on the other, and vice versa)."""
+    train = tuple(train)
+    if len(train) < 2:
+        raise InputError(f"selection displacement-cv needs >= 2 training records per model, got {list(train)}")
+    return [(tuple(n for n in train if n != held), held) for held in train]
+
+
+def select_by_displacement(fold_ne: dict) -> tuple[str, dict]:
+    """(best, criterion): the candidate with the lowest geometric mean of its held-out max steady NE values
+    ({variant: [% per (model, fold)]}, `DISPLACEMENT_CV_RULE`); a non-finite value (a run that diverged) makes
+    the criterion infinite."""
+    if not fold_ne:
+        raise ValueError("select_by_displacement: no candidates")
+    crit = {}
+    for name, vals in fold_ne.items():
+        vals = [float(v) for v in vals]
+        if not vals or not all(math.isfinite(v) for v in vals):
+            crit[name] = math.inf
+        else:
+            crit[name] = float(math.exp(np.mean(np.log(np.maximum(vals, 1e-12)))))
+    return min(crit, key=crit.get), crit
+
+
 def select_best_variant(variant_info: dict) -> tuple[str, dict]:
     """The variant to report as best, chosen on training data only (`SELECTION_RULE`); variants fitted without
     tuning have no out-of-sample estimate and are not eligible (the first variant is taken if none is)."""
@@ -476,6 +518,31 @@ def _lssvm_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, verbose:
     return {"info": info, "runs": out, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
 
 
+def _selection_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, heldout, kp: float, closed_loop: bool,
+                    exact: bool = False) -> dict:
+    """One fold of "displacement-cv": fit on ``segments`` (training records only), run the feed-forward on the
+    held-out training record ``heldout`` = (t, x_des, period, skip_cycles) through the plant FMU; the max steady NE
+    (%) open loop and with the P loop closed around it ("open", "ploop"), or on the closed loop ("closedloop").
+    A run whose displacement diverges counts as an infinite error."""
+    t0 = time.perf_counter()
+    model = _fit_model(kwargs, segments, dt, seed)
+    t1 = time.perf_counter()
+    runner = Runner(fmu, dt, exact=exact)
+    t, x_des, period, skip_cycles = heldout
+    ne, notes = {}, 0
+    for mode in (("closedloop",) if closed_loop else ("open", "ploop")):
+        try:
+            if mode == "closedloop":
+                x, _, warn = runner.feedforward_on_closed_loop(model, t, x_des, kp)
+            else:
+                x, _, warn = runner.feedforward(model, t, x_des, kp=kp if mode == "ploop" else None)
+            ne[mode] = max_steady_ne_pct(t, x_des, x, period, skip_cycles)
+            notes += len(warn)
+        except RunError:
+            ne[mode] = math.inf
+    return {"ne": ne, "warnings": notes, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
+
+
 def _p_loop_unit(fmu: str, dt: float, kp: float, runs) -> dict:
     """The plant's P loop on every (key, t, r, u_ff): x."""
     runner = Runner(fmu, dt)
@@ -532,7 +599,7 @@ def _jobs(cfg: StudyConfig) -> int:
 
 # -- the study, step by step -----------------------------------------------------------------------------------
 
-def _study_config(quick, config, plant, variant, voltage_scale) -> StudyConfig:
+def _study_config(quick, config, plant, variant, voltage_scale, selection=None) -> StudyConfig:
     cfg = config or (quick_config() if quick else StudyConfig())
     if plant is not None:
         cfg = replace(cfg, plant=str(plant))
@@ -540,6 +607,8 @@ def _study_config(quick, config, plant, variant, voltage_scale) -> StudyConfig:
         cfg = replace(cfg, plant_variant=variant)
     if voltage_scale is not None:
         cfg = replace(cfg, voltage_scale=voltage_scale)
+    if selection is not None:
+        cfg = replace(cfg, selection=selection)
     check_plant(cfg.plant, cfg.plant_variant)
     if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
         raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
@@ -550,6 +619,18 @@ def _study_config(quick, config, plant, variant, voltage_scale) -> StudyConfig:
     if unknown:
         raise InputError(f"closedloop_variants {unknown} are not among the variants {sorted(cfg.variants)}")
     cfg = replace(cfg, closedloop_variants=tuple(cfg.closedloop_variants))
+    if cfg.selection not in SELECTIONS:
+        raise InputError(f"selection must be one of {list(SELECTIONS)}, got {cfg.selection!r}")
+    if cfg.selection_variants is None:
+        cfg = replace(cfg, selection_variants=tuple(v for v, spec in cfg.variants.items()
+                                                    if spec["kwargs"].get("kernel") == "linear"))
+    unknown = [v for v in cfg.selection_variants if v not in cfg.variants]
+    if unknown:
+        raise InputError(f"selection_variants {unknown} are not among the variants {sorted(cfg.variants)}")
+    cfg = replace(cfg, selection_variants=tuple(cfg.selection_variants))
+    if cfg.selection == "displacement-cv":
+        for spec in cfg.models.values():
+            selection_folds(spec.train)
     _jobs(cfg)
     return cfg
 
@@ -595,13 +676,15 @@ def _closedloop_data(runner: Runner, cfg: StudyConfig, data: dict, kp: float) ->
 
 
 def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None,
-                        plant=None, variant: str | None = None, voltage_scale=None, jobs: int | None = None) -> dict:
+                        plant=None, variant: str | None = None, voltage_scale=None, jobs: int | None = None,
+                        selection: str | None = None) -> dict:
     """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
     the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
     the configuration's plant, ``jobs`` its worker processes (spawned: a script that calls this with jobs > 1
-    keeps its top-level code under ``if __name__ == "__main__":``, as `multiprocessing` requires)."""
+    keeps its top-level code under ``if __name__ == "__main__":``, as `multiprocessing` requires), ``selection``
+    its selection rule (`SELECTIONS`)."""
     t_start = time.perf_counter()
-    cfg = _study_config(quick, config, plant, variant, voltage_scale)
+    cfg = _study_config(quick, config, plant, variant, voltage_scale, selection)
     if jobs is not None:
         cfg = replace(cfg, jobs=jobs)
     out = _output_folder(out_dir)
@@ -683,12 +766,17 @@ class _RunResults:
     extrapolated: list = field(default_factory=list)
     best: str = ""
     selection: dict = field(default_factory=dict)
+    voltage_best: str | None = None                # the "voltage-cv" pick (the rule's pick whichever rule is used)
+    ploop_best: str = ""
+    displacement: dict = field(default_factory=dict)     # "displacement-cv" tables: {"open": .., "ploop": ..}
     ploop_variants: list = field(default_factory=list)
     ff_p: dict = field(default_factory=dict)
     closed: dict = field(default_factory=dict)
     closed_info: dict = field(default_factory=dict)
     closed_best: str | None = None
     closed_selection: dict = field(default_factory=dict)
+    closed_voltage_best: str | None = None         # the "voltage-cv" pick on the closed loop (reference MSE)
+    closed_displacement: dict = field(default_factory=dict)
     p_only: dict = field(default_factory=dict)
 
 
@@ -701,7 +789,7 @@ def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timi
     res = _RunResults()
     kp = float(params["kp"])
     pid_f, lssvm_f = _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose)
-    closed_f = {}
+    closed_f, cl_data = {}, {}
     if cfg.closedloop_variants:
         say(f"step 1b/4 training references through the plant with its P loop closed (kp = {kp:g} "
             f"{params.command_unit}/m)")
@@ -714,6 +802,7 @@ def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timi
                 closed_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"],
                                                    segs, cfg.seed, verbose, _test_runs(spec, data, chirp), kp,
                                                    cfg.exact_commands)
+    sel_f = _submit_selection_units(pool, cfg, fmu, data, cl_data, kp)
     t0 = time.perf_counter()
     res.p_only = {key: runner.p_loop(t, x_ref, kp)[0] for key, t, x_ref in _pid_runs(cfg, data, chirp)}
     lap("ploop_only_runs_s", t0)
@@ -722,12 +811,20 @@ def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timi
     _collect_open_loop(res, cfg, lssvm_f, data, chirp, say, timings)
     if cfg.best_variant == "auto":
         res.best, res.selection = select_best_variant(res.variant_info)
+        res.voltage_best = res.ploop_best = res.best
+        if _selection_candidates(cfg, "open"):
+            res.displacement = _collect_selection(sel_f, cfg, "open", timings)
+            res.best, res.ploop_best = res.displacement["open"]["best"], res.displacement["ploop"]["best"]
+            say(f"        displacement-cv (held-out training records): open loop {res.best}, + P loop "
+                f"{res.ploop_best} (voltage-cv: {res.voltage_best})")
     else:
-        res.best = cfg.best_variant
+        res.best = res.ploop_best = cfg.best_variant
 
-    # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around
-    # the feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
-    res.ploop_variants = list(dict.fromkeys(v for v in (res.best, PAPER_VARIANT) if v in cfg.variants))
+    # 3b. the best variant (+ P: its own pick under displacement-cv, and the voltage-cv pick) and the paper's
+    # configuration again, with the plant's P gain closing a loop around the feed-forward (u = u_ff + kp e): what
+    # a rig that keeps its inner loop on gets from the same models
+    res.ploop_variants = list(dict.fromkeys(v for v in (res.ploop_best, res.best, res.voltage_best, PAPER_VARIANT)
+                                            if v in cfg.variants))
     say(f"step 3b/4 LS-SVM {', '.join(res.ploop_variants)} + P loop (kp = {kp:g} {params.command_unit}/m)")
     p_units = {(vname, m): pool.submit(_p_loop_unit, str(fmu), cfg.dt, kp,
                                        [(n, data[n][0], data[n][2], res.u_ff[(vname, m, n)]) for n in spec.test])
@@ -738,6 +835,12 @@ def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timi
             res.ff_p[(vname, m, n)] = x
     if res.closed_info:
         res.closed_best, res.closed_selection = select_best_variant(res.closed_info)
+        res.closed_voltage_best = res.closed_best
+        if _selection_candidates(cfg, "closed"):
+            res.closed_displacement = _collect_selection(sel_f, cfg, "closed", timings)["closedloop"]
+            res.closed_best = res.closed_displacement["best"]
+            say(f"        displacement-cv on the closed loop: {res.closed_best} (reference-cv: "
+                f"{res.closed_voltage_best})")
     return res
 
 
@@ -764,6 +867,61 @@ def _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose):
             lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
                                               verbose, _test_runs(spec, data, chirp), None, cfg.exact_commands)
     return pid_f, lssvm_f
+
+
+def _selection_candidates(cfg, loop: str) -> tuple:
+    """The "displacement-cv" candidates of the open loop (open-loop best and best + P) or of the closed loop."""
+    if cfg.selection != "displacement-cv":
+        return ()
+    if loop == "open":
+        return cfg.selection_variants if cfg.best_variant == "auto" else ()
+    return tuple(v for v in cfg.closedloop_variants if v in cfg.selection_variants)
+
+
+def _submit_selection_units(pool, cfg, fmu, data, cl_data, kp) -> dict:
+    """"displacement-cv" folds: {(loop, variant, model, held-out record): future}; fitted and run on the models'
+    training records only (``data`` / ``cl_data`` entries of ``spec.train``)."""
+    units = {}
+    for loop in ("open", "closed"):
+        for vname in _selection_candidates(cfg, loop):
+            for m, spec in cfg.models.items():
+                for fit, held in selection_folds(spec.train):
+                    if loop == "open":
+                        segs = [(data[n][2], data[n][1]) for n in fit]
+                    else:
+                        segs = [(cl_data[n][2], cl_data[n][1]) for n in fit]
+                    p = cfg.protocols[held]
+                    heldout = (data[held][0], data[held][2], p.period, p.skip_cycles)
+                    units[(loop, vname, m, held)] = pool.submit(
+                        _selection_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"], segs, cfg.seed, heldout,
+                        kp, loop == "closed", cfg.exact_commands)
+    return units
+
+
+def _collect_selection(units: dict, cfg, loop: str, timings) -> dict:
+    """{mode: {"rule", "candidates", "criterion_pct", "best", "folds"}} of one loop's "displacement-cv" folds."""
+    modes = ("closedloop",) if loop == "closed" else ("open", "ploop")
+    fold_ne: dict = {mode: {} for mode in modes}
+    folds: dict = {}
+    for (lp, vname, m, held), f in units.items():
+        if lp != loop:
+            continue
+        unit = f.result()
+        timings["selection_fit_s"] = timings.get("selection_fit_s", 0.0) + unit["fit_s"]
+        timings["selection_runs_s"] = timings.get("selection_runs_s", 0.0) + unit["runs_s"]
+        fold = folds.setdefault((m, held), {"model": m, "fit": [n for n in cfg.models[m].train if n != held],
+                                            "heldout": held, **{f"{mode}_max_steady_ne_pct": {} for mode in modes}})
+        for mode in modes:
+            fold_ne[mode].setdefault(vname, []).append(unit["ne"][mode])
+            fold[f"{mode}_max_steady_ne_pct"][vname] = unit["ne"][mode]
+    out = {}
+    for mode in modes:
+        best, crit = select_by_displacement(fold_ne[mode])
+        out[mode] = {"rule": DISPLACEMENT_CV_RULE, "candidates": list(fold_ne[mode]), "criterion_pct": crit,
+                     "best": best, "folds": [{"model": fd["model"], "fit": fd["fit"], "heldout": fd["heldout"],
+                                              "max_steady_ne_pct": fd[f"{mode}_max_steady_ne_pct"]}
+                                             for fd in folds.values()]}
+    return out
 
 
 def _collect_pidf(res: _RunResults, pidf: dict, say, timings) -> None:
@@ -821,8 +979,8 @@ def _collect_closed_loop(res: _RunResults, cfg, closed_f, say, timings) -> None:
 
 def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscale, vscale_details, elapsed) -> dict:
     kp = float(params["kp"])
-    rows = _rows(cfg, data, res.pid, res.ff, res.vrmse, res.ploop_variants, res.ff_p, res.closed, res.closed_best,
-                 res.p_only)
+    rows = _rows(cfg, data, res.pid, res.ff, res.vrmse, res.ploop_variants, res.ploop_best or cfg.best_variant,
+                 res.ff_p, res.closed, res.closed_best, res.p_only)
     keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
     means = {}
     for m in cfg.models:
@@ -839,8 +997,12 @@ def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscal
         "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
         "rows": rows, "means": means, "untrained": untrained,
         "variants": res.variant_info, "best_variant": cfg.best_variant,
-        "best_variant_selection": {"rule": SELECTION_RULE if res.selection else "fixed by the configuration",
-                                   "criterion_v2": res.selection},
+        "best_variant_selection": {
+            "selection": cfg.selection if res.selection else "fixed",
+            "rule": ((DISPLACEMENT_CV_RULE if res.displacement else SELECTION_RULE) if res.selection
+                     else "fixed by the configuration"),
+            "criterion_v2": res.selection, "voltage_cv_rule": SELECTION_RULE, "voltage_cv_pick": res.voltage_best,
+            "displacement_cv": res.displacement.get("open")},
         "out_of_training_range": res.extrapolated,
         "pidf": res.tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
         "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
@@ -852,16 +1014,25 @@ def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscal
                     "elapsed_le_180_s": elapsed <= 180.0},
         "drift": _drift_notes(rows, cfg.variants, res.ploop_variants),
         "ploop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": res.ploop_variants,
-                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
+                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})",
+                  "best_variant": res.ploop_best or cfg.best_variant,
+                  "best_variant_selection": {
+                      "rule": (DISPLACEMENT_CV_RULE if res.displacement
+                               else "the open-loop best variant" if res.selection else "fixed by the configuration"),
+                      "voltage_cv_pick": res.voltage_best, "displacement_cv": res.displacement.get("ploop")}},
         "closedloop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": list(cfg.closedloop_variants),
                        "best_variant": res.closed_best, "description": CLOSEDLOOP_DESCRIPTION,
-                       "best_variant_selection": {"rule": closed_rule, "criterion_m2": res.closed_selection},
+                       "best_variant_selection": {
+                           "rule": DISPLACEMENT_CV_RULE if res.closed_displacement else closed_rule,
+                           "criterion_m2": res.closed_selection, "voltage_cv_rule": closed_rule,
+                           "voltage_cv_pick": res.closed_voltage_best,
+                           "displacement_cv": res.closed_displacement or None},
                        "fits": res.closed_info},
         "elapsed_s": elapsed,
     }
 
 
-def _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, p_only) -> list[dict]:
+def _rows(cfg, data, pid, ff, vrmse, ploop_variants, ploop_best, ff_p, closed, closed_best, p_only) -> list[dict]:
     rows = []
     for m, spec in cfg.models.items():
         for n in spec.test:
@@ -876,7 +1047,7 @@ def _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, 
                 row[f"lssvm_{vname}_drift_pct"] = steady_drift_pct(t, x_ref, ff[(vname, m, n)], p.period, p.skip_cycles)
             for vname in ploop_variants:
                 row[f"lssvm_{vname}_ploop_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, ff_p[(vname, m, n)])
-            row["lssvm_ploop_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_ploop_max_steady_ne_pct"]
+            row["lssvm_ploop_max_steady_ne_pct"] = row[f"lssvm_{ploop_best}_ploop_max_steady_ne_pct"]
             _closed_columns(row, cfg, p, t, x_ref, m, n, closed, closed_best, p_only)
             row["voltage_rms_v"] = float(np.sqrt(np.mean(data[n][1] ** 2)))
             row["lssvm_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]

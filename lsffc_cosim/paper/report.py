@@ -44,6 +44,21 @@ def table3_columns(variants: Iterable[str], ploop_variants: Iterable[str] = (),
     return cols
 
 
+def _selection_sentence(what: str, sel: Mapping, cv_key: str | None) -> str:
+    """How a best variant was chosen: the displacement criterion (when used) and the search-cost criterion."""
+    parts = []
+    disp = sel.get("displacement_cv")
+    if disp:
+        parts.append(f"{what}, chosen by the {disp['rule']}: "
+                     + ", ".join(f"`{k}` {_fmt(v)} %" for k, v in disp["criterion_pct"].items()))
+    if cv_key and sel.get(cv_key):
+        rule = sel.get("voltage_cv_rule") or sel.get("rule", "")
+        head = (f"the search-cost rule ({rule}) would pick `{sel.get('voltage_cv_pick')}`" if disp
+                else f"{what}, chosen by the {rule}")
+        parts.append(head + ": " + ", ".join(f"`{k}` {v:.3g}" for k, v in sel[cv_key].items()))
+    return "; ".join(parts) + "."
+
+
 def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     """``table3.md`` and ``table3.csv``: one row per (model, test data set), then the mean of each model."""
     out_dir = Path(out_dir)
@@ -83,8 +98,11 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     sel = summary.get("best_variant_selection", {})
     if sel.get("criterion_v2"):
         lines.append("")
-        lines.append(f"Best variant chosen by the {sel['rule']}: " +
-                     ", ".join(f"`{k}` {v:.3g}" for k, v in sel["criterion_v2"].items()) + ".")
+        lines.append(_selection_sentence("Best variant", sel, "criterion_v2"))
+    psel = (summary.get("ploop") or {}).get("best_variant_selection") or {}
+    if psel.get("displacement_cv"):
+        lines.append("")
+        lines.append(_selection_sentence(f"Best + P loop = `{summary['ploop']['best_variant']}`", psel, None))
     lines.append("")
     lines.append("| " + " | ".join(h for _, h in cols) + " |")
     lines.append("|" + "---|" * len(cols))
@@ -105,10 +123,10 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         sel = closedloop.get("best_variant_selection", {})
         crit = sel.get("criterion_m2") or {}
         lines.append(f"On the closed loop (kp = {closedloop['kp']:g} {closedloop['unit']}): "
-                     f"{closedloop.get('description', '')}. Best on the closed loop = "
-                     f"`{closedloop.get('best_variant')}`"
-                     + (f", chosen by the {sel['rule']}: " + ", ".join(f"`{k}` {v:.3g}" for k, v in crit.items())
-                        if crit else "") + ".")
+                     f"{closedloop.get('description', '')}. "
+                     + (_selection_sentence(f"Best on the closed loop = `{closedloop.get('best_variant')}`", sel,
+                                            "criterion_m2") if crit
+                        else f"Best on the closed loop = `{closedloop.get('best_variant')}`."))
         lines.append("")
     drift = summary.get("drift", [])
     if drift:
