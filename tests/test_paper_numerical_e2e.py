@@ -169,3 +169,47 @@ def test_a_failing_work_unit_stops_the_study_and_its_workers(tmp_path):
     with pytest.raises(ValueError, match="lags"):
         run_numerical_study(tmp_path / "o", progress=False, config=cfg)
     assert multiprocessing.active_children() == []
+
+
+def test_displacement_cv_folds_are_held_out_training_records_run_through_the_plant(tmp_path):
+    """selection displacement-cv: the picks are the lowest geometric mean of the fold errors; one fold is
+    recomputed here (fit on one training record, feed-forward through the plant FMU on the other, Eq. 7 written
+    out), and no fold touches a test record."""
+    from lsffc_cosim.paper.numerical import Runner, _fit_model
+
+    small = _reduced_config()
+    variants = {"linear-lags5": small.variants["linear-lags5"],
+                "lags2": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 2, "tune": True, "cost": "loo"},
+                          "description": "linear, 2 lags"}}
+    cfg = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10, variants=variants,
+                  closedloop_variants=("linear-lags5", "lags2"), selection="displacement-cv", jobs=1)
+    s = run_numerical_study(tmp_path / "d", progress=False, config=cfg)
+    sel = s["best_variant_selection"]
+    assert sel["selection"] == "displacement-cv" and sel["voltage_cv_pick"] == min(sel["criterion_v2"],
+                                                                                   key=sel["criterion_v2"].get)
+    tables = {"open": sel["displacement_cv"], "ploop": s["ploop"]["best_variant_selection"]["displacement_cv"],
+              "closed": s["closedloop"]["best_variant_selection"]["displacement_cv"]}
+    picks = {"open": s["best_variant"], "ploop": s["ploop"]["best_variant"], "closed": s["closedloop"]["best_variant"]}
+    for name, tab in tables.items():
+        assert set(tab["candidates"]) == set(variants) and len(tab["folds"]) == 2
+        for v in variants:
+            vals = [f["max_steady_ne_pct"][v] for f in tab["folds"]]
+            assert tab["criterion_pct"][v] == pytest.approx(math.sqrt(vals[0] * vals[1]), rel=1e-12)
+        assert picks[name] == min(tab["criterion_pct"], key=tab["criterion_pct"].get) == tab["best"]
+        assert {(tuple(f["fit"]), f["heldout"]) for f in tab["folds"]} == {((10,), 7), ((7,), 10)}
+    for r in s["rows"]:
+        assert r["lssvm_max_steady_ne_pct"] == r[f"lssvm_{picks['open']}_max_steady_ne_pct"]
+        assert r["lssvm_ploop_max_steady_ne_pct"] == r[f"lssvm_{picks['ploop']}_ploop_max_steady_ne_pct"]
+        assert r["lssvm_closedloop_max_steady_ne_pct"] == r[f"lssvm_{picks['closed']}_closedloop_max_steady_ne_pct"]
+        # the voltage-cv pick's numbers stay in the table (open loop and + P loop)
+        assert f"lssvm_{sel['voltage_cv_pick']}_ploop_max_steady_ne_pct" in r
+    # one fold written out: lags2 fitted on Data #10, run open loop on Data #7
+    with np.load(tmp_path / "d" / "timeseries.npz", allow_pickle=False) as ts:
+        t7, x7 = ts["data7_t"], ts["data7_x_ref"]
+        model = _fit_model(variants["lags2"]["kwargs"], [(ts["data10_x_ref"], ts["data10_v"])], cfg.dt, cfg.seed)
+    x = Runner(s["config"]["plant_fmu"], cfg.dt).feedforward(model, t7, x7)[0]
+    p = cfg.protocols[7]
+    steady = t7 >= t7[0] + p.skip_cycles * p.period
+    ne = 100.0 * np.max(np.abs(x7 - x)[steady]) / np.max(np.abs(x7))
+    fold = next(f for f in tables["open"]["folds"] if f["heldout"] == 7)
+    assert fold["max_steady_ne_pct"]["lags2"] == pytest.approx(ne, rel=1e-9)

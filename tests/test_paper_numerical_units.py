@@ -1,5 +1,6 @@
 """Protocols (Table 1/2), the report writers and the CLI surface of `paper numerical` (no simulation)."""
 import json
+import math
 
 import numpy as np
 import pytest
@@ -107,3 +108,103 @@ def test_best_variant_is_chosen_on_training_costs_only():
     assert best == "a" and set(crit) == {"a", "b"}
     assert crit["a"] == pytest.approx(1e-4)
     assert select_best_variant({"u": info["untuned"]}) == ("u", {})
+
+
+def test_displacement_selection_takes_the_lowest_geometric_mean_of_held_out_errors():
+    from lsffc_cosim.paper.numerical import select_by_displacement
+
+    # a: folds 1 % and 4 % (geometric mean 2 %); b: 3 % and 1 % (1.732 %): b, although its worst fold is worse
+    best, crit = select_by_displacement({"a": [1.0, 4.0], "b": [3.0, 1.0]})
+    assert best == "b" and crit["a"] == pytest.approx(2.0) and crit["b"] == pytest.approx(math.sqrt(3.0))
+    # a diverged held-out run (inf / nan) makes the candidate ineligible
+    best, crit = select_by_displacement({"a": [0.1, math.inf], "b": [5.0, 5.0], "c": [float("nan"), 0.1]})
+    assert best == "b" and crit["a"] == math.inf and crit["c"] == math.inf
+
+
+def test_selection_folds_hold_out_each_training_record_once():
+    from lsffc_cosim.errors import InputError
+    from lsffc_cosim.paper.numerical import selection_folds
+
+    assert selection_folds((1, 5)) == [((5,), 1), ((1,), 5)]
+    assert selection_folds((1, 5, 7)) == [((5, 7), 1), ((1, 7), 5), ((1, 5), 7)]
+    with pytest.raises(InputError, match="needs >= 2 training records"):
+        selection_folds((1,))
+
+
+class _StubPool:
+    """Records every submitted unit; its result is the stub candidate's known held-out error for that record."""
+
+    def __init__(self, errors):
+        self.errors, self.calls = errors, []
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        _fmu, _dt, kwargs, segments, _seed, heldout, _kp, closed_loop, _exact = args
+        self.calls.append((kwargs["stub"], segments, heldout, closed_loop))
+        held = next(n for n, arr in _StubPool.x_ref.items() if arr is heldout[1])
+        e = self.errors[(kwargs["stub"], held, closed_loop)]
+        f = Future()
+        f.set_result({"ne": {"closedloop": e} if closed_loop else {"open": e, "ploop": 10 * e},
+                      "warnings": 0, "fit_s": 0.0, "runs_s": 0.0})
+        return f
+
+
+def test_displacement_cv_picks_the_stub_with_known_held_out_errors_and_never_sees_a_test_set():
+    from dataclasses import replace
+
+    from lsffc_cosim.paper.numerical import StudyConfig, _collect_selection, _submit_selection_units
+    from lsffc_cosim.paper.protocols import Table2Model
+
+    rng = np.random.default_rng(0)
+    train, test = (1, 5), (2, 3)
+    # only the training records exist: touching a test record's data raises KeyError
+    data = {n: (np.arange(10.0), rng.normal(size=10), rng.normal(size=10)) for n in train}
+    cl_data = {n: (data[n][0], data[n][2], rng.normal(size=10)) for n in train}
+    _StubPool.x_ref = {n: data[n][2] for n in train}
+    variants = {"a": {"kwargs": {"stub": "a"}}, "b": {"kwargs": {"stub": "b"}}}
+    cfg = replace(StudyConfig(), models={1: Table2Model(1, train, test, "stub")}, variants=variants,
+                  selection="displacement-cv", selection_variants=("a", "b"), closedloop_variants=("a", "b"))
+    # open loop: a 1 % / 4 % (gm 2), b 3 % / 1 % (gm 1.73) -> b; closed loop: a 0.5 / 0.5, b 0.2 / 2 (gm 0.63) -> a
+    errors = {("a", 1, False): 1.0, ("a", 5, False): 4.0, ("b", 1, False): 3.0, ("b", 5, False): 1.0,
+              ("a", 1, True): 0.5, ("a", 5, True): 0.5, ("b", 1, True): 0.2, ("b", 5, True): 2.0}
+    pool = _StubPool(errors)
+    units = _submit_selection_units(pool, cfg, "plant.fmu", data, cl_data, kp=1.0)
+    assert len(pool.calls) == 8
+    for stub, segments, heldout, closed_loop in pool.calls:
+        held = next(n for n in train if heldout[1] is data[n][2])
+        other = 5 if held == 1 else 1
+        # fitted on the other training record (closed loop: its P-loop response -> reference), run on this one
+        src = cl_data[other] if closed_loop else data[other]
+        assert len(segments) == 1 and segments[0][0] is src[2] and segments[0][1] is src[1]
+        assert heldout[0] is data[held][0]
+        assert heldout[2:] == (cfg.protocols[held].period, cfg.protocols[held].skip_cycles)
+    timings = {}
+    op = _collect_selection(units, cfg, "open", timings)
+    assert op["open"]["best"] == "b" and op["open"]["criterion_pct"]["a"] == pytest.approx(2.0)
+    assert op["ploop"]["best"] == "b" and op["ploop"]["criterion_pct"]["b"] == pytest.approx(10 * math.sqrt(3))
+    assert {(f["fit"][0], f["heldout"]) for f in op["open"]["folds"]} == {(5, 1), (1, 5)}
+    cl = _collect_selection(units, cfg, "closed", timings)["closedloop"]
+    assert cl["best"] == "a" and cl["criterion_pct"]["b"] == pytest.approx(math.sqrt(0.4))
+    # voltage-cv submits nothing
+    assert _submit_selection_units(_StubPool(errors), replace(cfg, selection="voltage-cv"), "f", data, cl_data,
+                                   1.0) == {}
+
+
+def test_study_config_refuses_a_bad_selection(tmp_path):
+    from dataclasses import replace
+
+    from lsffc_cosim.errors import InputError
+    from lsffc_cosim.paper.numerical import StudyConfig, run_numerical_study
+    from lsffc_cosim.paper.protocols import Table2Model
+
+    for cfg, msg in ((replace(StudyConfig(), selection="test-set"), "selection must be one of"),
+                     (replace(StudyConfig(), selection_variants=("nope",)), "selection_variants"),
+                     (replace(StudyConfig(), selection="displacement-cv",
+                              models={1: Table2Model(1, (1,), (2,), "one record")}), "needs >= 2 training records")):
+        with pytest.raises(InputError, match=msg):
+            run_numerical_study(tmp_path / "o", progress=False, config=cfg)
+        assert not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as e:
+        main(["paper", "numerical", "--selection", "test-set", "--out", str(tmp_path / "c"), "--quiet"])
+    assert e.value.code == 2 and not (tmp_path / "c").exists()
