@@ -50,6 +50,7 @@ def numerical(out: Path, quick: bool) -> list[list]:
                                 variant="hysteretic")
         tg = s["targets"]
         best = s["best_variant"]
+        pbest = s["ploop"].get("best_variant", best)
         ploop = [r.get("lssvm_ploop_max_steady_ne_pct") for r in s["rows"]]
         worst_lin = tg.get("linear_lags5_worst_max_steady_ne_pct")
         rows += [
@@ -59,9 +60,10 @@ def numerical(out: Path, quick: bool) -> list[list]:
              _fmt(tg["lssvm_max_steady_ne_pct_max"]), tg["lssvm_le_0_5_pct_on_every_test"]],
             [f"numerical {name}", "best LS-SVM gain over linear-lags5 on its worst test, open loop", ">= 3x",
              _fmt(tg.get("improvement_over_linear_lags5"), 2), (tg.get("improvement_over_linear_lags5") or 0) >= 3],
-            [f"numerical {name}", f"best LS-SVM ({best}) + P loop, max over test sets (%)", "<= 0.5",
+            [f"numerical {name}", f"best LS-SVM + P loop ({pbest}), max over test sets (%)", "<= 0.5",
              _fmt(max(ploop)), max(ploop) <= 0.5],
         ]
+        rows += _selection_rows(name, s)
         cl = s.get("closedloop") or {}
         if cl.get("best_variant"):
             clb = [r["lssvm_closedloop_max_steady_ne_pct"] for r in s["rows"]]
@@ -84,6 +86,30 @@ def numerical(out: Path, quick: bool) -> list[list]:
         rows.append([f"numerical {name}", f"whole study (s), {s['config'].get('jobs', 1)} worker processes",
                      "<= 180", _fmt(s["elapsed_s"], 1), s["elapsed_s"] <= 180])
     return rows
+
+
+def _selection_rows(name: str, s: dict) -> list[list]:
+    """Which variant each training-data rule picks (open loop, + P loop, closed loop) and its worst test set."""
+    out = []
+    cl = s.get("closedloop") or {}
+    for label, sel, pick, col in (
+            ("open loop", s.get("best_variant_selection") or {}, s["best_variant"], "lssvm_{}_max_steady_ne_pct"),
+            ("+ P loop", s["ploop"].get("best_variant_selection") or {}, s["ploop"].get("best_variant"),
+             "lssvm_{}_ploop_max_steady_ne_pct"),
+            ("closed loop", cl.get("best_variant_selection") or {}, cl.get("best_variant"),
+             "lssvm_{}_closedloop_max_steady_ne_pct")):
+        if not pick:
+            continue
+        used = "displacement-cv" if sel.get("displacement_cv") else "voltage-cv"
+        picks = {used: pick}
+        if sel.get("displacement_cv") and sel.get("voltage_cv_pick"):
+            picks["voltage-cv"] = sel["voltage_cv_pick"]
+        for rule, v in picks.items():
+            vals = [r.get(col.format(v)) for r in s["rows"]]
+            worst = max(vals) if all(x is not None for x in vals) else None
+            out.append([f"numerical {name}", f"{label}: {rule} picks {v}{' (used)' if rule == used else ''}, max "
+                        "over test sets (%)", "(report)", _fmt(worst), None])
+    return out
 
 
 def experimental(out: Path, quick: bool) -> list[list]:

@@ -17,8 +17,17 @@ A feed-forward command depends on x_ref only: it is computed in one batch (`Runn
 through the master (compiled fast path). Fits and runs are work units on ``jobs`` worker processes.
 
 LS-SVM variants (each model is fitted once per variant; the best one fills the main column, chosen on training
-data only: the lowest out-of-sample voltage error estimated by each variant's own hyper-parameter search,
-`select_best_variant`):
+data only by ``StudyConfig.selection`` (`SELECTIONS`, `--selection`):
+
+* ``voltage-cv``: the lowest out-of-sample voltage error (on the closed loop: reference error) estimated by each
+  variant's own hyper-parameter search (`select_best_variant`, `SELECTION_RULE`); free, but it is not the
+  displacement error the study measures (on a hysteretic plant the error is path dependent and open loop the
+  plant integrates it);
+* ``displacement-cv``: for each model each candidate (``selection_variants``; default the linear-kernel variants,
+  an RBF fit costs ~20x theirs) is fitted on one of the model's training records and its feed-forward run through
+  the plant FMU on the other, and vice versa (`selection_folds`, `_selection_unit`); the lowest geometric mean of
+  the held-out max steady NE (Eq. 7) over folds and models (`select_by_displacement`, `DISPLACEMENT_CV_RULE`),
+  separately open loop, with the P loop (best + P) and on the closed loop. Test sets never enter it.
 
 * ``paper``:  RBF kernel, 100 stop operators of x, features [x, xdot, stops], hyper-parameters by CSA +
   Nelder-Mead (the paper's configuration).
@@ -41,11 +50,17 @@ Summary schema (``summary.json``)::
      "means": {"1": {same keys, mean over the model's tests}, ...},
      "untrained": [{"model": .., "excitation": .., same keys}, ...],
      "variants": {name: {"description": .., "kwargs": .., "fit_s": .., "models": {m: {"tuning": ..}}}},
-     "best_variant": name, "best_variant_selection": {"rule": .., "criterion_v2": {variant: ..}},
+     "best_variant": name, "best_variant_selection": {"selection": .., "rule": .., "criterion_v2": {variant: ..},
+                                                       "voltage_cv_pick": .., "displacement_cv": null | {
+                                                       "rule": .., "candidates": [..], "criterion_pct": {v: ..},
+                                                       "best": .., "folds": [{"model", "fit", "heldout",
+                                                       "max_steady_ne_pct": {v: ..}}]}},
      "out_of_training_range": [...], "timings": {...},
      "pidf": {"parameters": .., "cost": .., "method": ..},
-     "ploop": {"kp": .., "variants": [..]}, "closedloop": {"kp": .., "variants": [..], "best_variant": ..,
-                                                          "best_variant_selection": .., "fits": ..},
+     "ploop": {"kp": .., "variants": [..], "best_variant": .., "best_variant_selection": {"rule": ..,
+               "voltage_cv_pick": .., "displacement_cv": ..}},
+     "closedloop": {"kp": .., "variants": [..], "best_variant": .., "best_variant_selection": {"rule": ..,
+                    "criterion_m2": .., "voltage_cv_pick": .., "displacement_cv": ..}, "fits": ..},
      "config": {...}, "targets": {...}, "elapsed_s": ..}
 """
 from __future__ import annotations
