@@ -32,7 +32,7 @@ def _reduced_config():
     }
     return StudyConfig(protocols=protos, models=dict(TABLE2), untrained=replace(CHIRP, duration=3.0, skip_cycles=0.2),
                        variants=variants, best_variant="auto", pidf_max_evaluations=40,
-                       closedloop_variants=("paper", "linear-lags5"))
+                       closedloop_variants=("paper", "linear-lags5"), selection="voltage-cv")
 
 
 @pytest.fixture(scope="module")

@@ -45,8 +45,7 @@ def register(subparsers) -> None:
                    help="how the best variants (open loop, + P loop, closed loop) are chosen on training data: "
                         "voltage-cv, the lowest out-of-sample error of each variant's own hyper-parameter search; "
                         "displacement-cv, the lowest max steady NE of its feed-forward run through the plant on a "
-                        "held-out training record (2-fold by record, linear-kernel candidates); default: the study's "
-                        "(StudyConfig.selection)")
+                        "held-out training record (2-fold by record, linear-kernel candidates; the default)")
     n.set_defaults(func=_numerical)
     try:
         exp = importlib.import_module(f"{__package__}.paper_experimental")

@@ -118,6 +118,12 @@ LINEAR_FEEDFORWARD = "linear-lags5"
 PAPER_VARIANT = "paper"
 #: "auto": the variant with the lowest training-data criterion (see `select_best_variant`); or a variant name
 BEST_VARIANT = "auto"
+#: The default selection rule (`SELECTIONS`). "displacement-cv" scores what the study measures; measured on the
+#: hysteretic sets (lab25kn-paper, hifij-hysteretic) it picks linear-lags5 open loop and with the P loop, 2.7-6x
+#: lower worst test-set error than the "voltage-cv" pick (linear-fig4-lags5), the same closed-loop pick, and on
+#: sharghi2020 the same picks as "voltage-cv" (so the same numbers), for about 45 s more per study on 2 loaded
+#: cores ("voltage-cv" is free: the fits' own search costs)
+SELECTION = "displacement-cv"
 #: Variants also fitted as inverses of the plant with its P loop closed (x -> the loop's reference r; applied
 #: r = f(x_des)); the best of them is chosen on training data only, as for the open-loop variants. The linear
 #: ones: the closed loop's inverse is close to r = x + xdot / K_v (velocity constant K_v = kp x valve gain) plus
@@ -160,7 +166,7 @@ class StudyConfig:
     #: (the study's figures move by up to ~5e-8 relative, i.e. ~1e-12 of the peak displacement)
     exact_commands: bool = False
     #: how the best variants (open loop, + P loop, closed loop) are chosen on training data, `SELECTIONS`
-    selection: str = "voltage-cv"
+    selection: str = SELECTION
     #: the candidates of "displacement-cv"; None: the linear-kernel variants (see `DISPLACEMENT_CV_RULE`)
     selection_variants: tuple | None = None
 

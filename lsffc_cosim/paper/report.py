@@ -98,7 +98,7 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
     sel = summary.get("best_variant_selection", {})
     if sel.get("criterion_v2"):
         lines.append("")
-        lines.append(_selection_sentence("Best variant", sel, "criterion_v2"))
+        lines.append(_selection_sentence(f"Best variant = `{best}`", sel, "criterion_v2"))
     psel = (summary.get("ploop") or {}).get("best_variant_selection") or {}
     if psel.get("displacement_cv"):
         lines.append("")
