@@ -78,3 +78,38 @@ def test_poly_rejects_bad_order():
     p = PolyExtrapolation("p", parameters={"order": 5})
     with pytest.raises(ValueError, match="order"):
         p.setup(0.0)
+
+
+@pytest.mark.parametrize("order,spacing", [(1, 7), (2, 16), (3, 20)])
+def test_spaced_poly_extrapolation_predicts_polynomials_exactly(order, spacing):
+    # nodes `spacing` samples apart: still exact on a polynomial of the order, once the history is filled
+    tau = 0.0149
+    t = np.arange(400) * DT
+    coef = np.random.default_rng(order).standard_normal(order + 1)
+    x = np.polyval(coef, t)
+    p = PolyExtrapolation("p", parameters={"order": order, "tau": tau, "spacing": spacing})
+    u = drive(p, {"x_t": x}, t.size)
+    k0 = order * spacing
+    assert np.allclose(u[k0:], np.polyval(coef, t[k0:] + tau), rtol=1e-9, atol=1e-12)
+    # the nodes are x[k], x[k - m], ...: the same as the consecutive-sample polynomial of the decimated signal
+    y = np.random.default_rng(9).standard_normal(t.size)
+    u = drive(PolyExtrapolation("p", parameters={"order": order, "tau": tau, "spacing": spacing}), {"x_t": y}, t.size)
+    k = 300
+    nodes = np.arange(k - order * spacing, k + 1, spacing)
+    fit = np.polyfit(t[nodes], y[nodes], order)
+    assert u[k] == pytest.approx(np.polyval(fit, t[k] + tau), rel=1e-6)
+
+
+def test_spaced_weights_shrink_the_noise_gain_and_spacing_one_is_the_old_polynomial():
+    from lsffc_cosim.control.vrths_sample import spaced_weights
+
+    x = 0.0149 / DT
+    assert np.array_equal(spaced_weights(3, x, 1), extrapolation_weights(3, x))
+    # white noise on the target reaches the command with gain sqrt(sum w^2): ~4e4 at 61 samples ahead, below 100
+    # with nodes 20 samples apart
+    assert np.linalg.norm(spaced_weights(3, x, 1)) > 1e4
+    assert np.linalg.norm(spaced_weights(3, x, 20)) < 100
+    with pytest.raises(ValueError, match="spacing"):
+        spaced_weights(3, x, 0)
+    with pytest.raises(ValueError, match="spacing"):
+        PolyExtrapolation("p", parameters={"spacing": 2.5}).setup(0.0)

@@ -47,6 +47,13 @@ def test_fast_path_is_bit_identical(controller, model):
         assert np.ptp(a.signals["x_m"]) > 1e-3  # the loop moves
 
 
+def test_fast_path_is_bit_identical_with_spaced_poly_nodes():
+    # the compiled poly_extrap is the slave's FIR (zeros between the nodes), so any spacing runs compiled
+    a, b = both(controller="poly", duration=8.0, poly_tau=0.015, poly_spacing=20)
+    assert_identical(a, b)
+    assert a.stable and np.ptp(a.signals["x_m"]) > 1e-3
+
+
 @pytest.mark.slow
 def test_fast_path_with_the_structure_fmu_perturbed_plant_and_other_seed():
     p = perturbation(np.random.default_rng([3, 1]))

@@ -22,7 +22,7 @@ typedef void (*DgemvF)(int, int, int64_t, int64_t, double, const double *, int64
 
 typedef struct {
     int kind;
-    int n;              /* state_space: states; poly_extrap: order */
+    int n;              /* state_space: states; poly_extrap: history length (order x node spacing) */
     int n_out;          /* state_space: outputs (x_t, then floors) */
     int dof;            /* state_space: index of the state that is x_t */
     double *v;          /* values by value reference, then parameters and state */
@@ -58,7 +58,7 @@ static void pi_lead_out(double *v) {
     v[2] = u;
 }
 
-/* poly_extrap: v = x_t | u | w[order + 1] | hist[order] (newest first) */
+/* poly_extrap: v = x_t | u | w[n + 1] | hist[n] (newest first; n = order x node spacing) */
 static void poly_out(const NativeOp *op) {
     double *v = op->v;
     const double *w = v + 2, *hist = v + 2 + op->n + 1;

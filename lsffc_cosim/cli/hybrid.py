@@ -8,9 +8,10 @@ controller closes the loop. Writes DIR/summary.json
 floor and error plots, and with --trials N the J statistics over N perturbed plants (benchmark sigmas).
 
 Controllers: none (unstable, as in the benchmark), sample (the benchmark's PI + phase lead), poly (3rd-order
-polynomial extrapolation, tau = 24 ms), lssvm (LS-SVM feed-forward trained on the rig's response to band-limited
-noise), lssvm+fb (the same plus a PI feedback correction), or FILE.fmu / module:Class with input x_t (or x_des)
-[and x_m] and output u.
+polynomial extrapolation, tau = 24 ms; --poly-tau/--poly-spacing auto: identified on the rig), lssvm (LS-SVM
+feed-forward trained on the rig's response to band-limited noise; --training-rms/--training-band auto: at the
+level and in the band of the target predicted for the run), lssvm+fb (the same plus a PI feedback correction),
+or FILE.fmu / module:Class with input x_t (or x_des) [and x_m] and output u.
 """
 from __future__ import annotations
 
@@ -47,6 +48,20 @@ def register(subparsers) -> None:
     p.add_argument("--training", default="bln", choices=["bln", "chirp"],
                    help="excitation the LS-SVM feed-forward is trained on (rig response, open loop): band-limited "
                         "noise or a chirp, 0.1-20 Hz, 60 s (default bln); never the test record")
+    p.add_argument("--training-rms", type=_auto_or(1e-3, float), default=None, metavar="MM|auto",
+                   help="rms of the training excitation in mm (default 3); auto: the rms of the target predicted "
+                        "from the structure model and the record before the run (train where the test drives the "
+                        "rig: 3 mm of 0.1-20 Hz noise is the no-load speed of a 25 kN actuator)")
+    p.add_argument("--training-band", type=_auto_or(1.0, float), default=None, metavar="HZ|auto",
+                   help="upper edge of the training excitation in Hz (default 20); auto: 1.25 x the frequency below "
+                        "which 99.99 %% of the predicted target's power lies")
+    p.add_argument("--poly-tau", type=_auto_or(1e-3, float), default=None, metavar="MS|auto",
+                   help="delay compensated by poly in ms (default 24, the benchmark plant's); auto: the rig delay "
+                        "identified on the training excitation (cross-correlation peak)")
+    p.add_argument("--poly-spacing", type=_auto_or(1, int), default=None, metavar="N|auto",
+                   help="samples between the nodes of poly's polynomial (default 1: consecutive samples); auto: "
+                        "nodes that span the delay, round(tau fs / 3); wider nodes keep the A/D quantum of the target "
+                        "out of the command")
     p.add_argument("--no-noise", action="store_true", help="switch the sensor noise off")
     p.add_argument("--partition", default="nominal", choices=["nominal", "actual"],
                    help="specimen stiffness taken out of the numerical part in perturbed trials: the nominal one "
@@ -67,6 +82,24 @@ def register(subparsers) -> None:
     add_output_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_run)
+
+
+def _auto_or(unit, kind):
+    """argparse type: "auto", or a number > 0 (>= 0 for a delay) converted to SI by ``unit``."""
+    import argparse
+
+    def parse(text: str):
+        if text == "auto":
+            return "auto"
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not 'auto' or {'an integer' if kind is int else 'a number'}: "
+                                             f"{text!r}") from None
+        if not value >= 0 or value in (float("inf"),):
+            raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+        return value * unit if kind is float else value
+    return parse
 
 
 def format_J(J: dict) -> str:
@@ -109,8 +142,8 @@ def _run(args) -> int:
                    progress=not args.quiet, duration=args.duration, integrator=args.integrator,
                    noise=not args.no_noise, workers=args.workers, partition_specimen=args.partition,
                    training=args.training, structure_fmu=args.structure_fmu, plant=args.plant,
-                   variant=args.variant, ff_variant=args.ff_variant,
-                   fastpath=args.fastpath)
+                   variant=args.variant, ff_variant=args.ff_variant, training_rms=args.training_rms,
+                   training_band=args.training_band, poly_tau=args.poly_tau, poly_spacing=args.poly_spacing, fastpath=args.fastpath)
     J = s["J"]
     if J:
         print(format_J(J))

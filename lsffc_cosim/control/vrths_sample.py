@@ -8,7 +8,11 @@ PI sits inside this slave (``quantize=1``, `converters.convert`). Nothing here i
 Python FMU of these slaves runs in a host that has only the bundled sources.
 
 Polynomial extrapolation (Horiuchi): the command is the n-th order Lagrange polynomial through the last n+1 targets
-evaluated tau ahead (n = 1..3), the same polynomial as OpenFresco's predictP1..3.
+evaluated tau ahead (n = 1..3), the same polynomial as OpenFresco's predictP1..3. ``spacing`` = m puts the nodes m
+samples apart (the targets at k, k-m, ..., k-n m; m = 1: consecutive samples, as OpenFresco at its own step): at
+4096 Hz and tau = 24 ms the weights of consecutive nodes are ~3e4, so the A/D quantum of x_t (3.8 um) reaches the
+command as millimetres of broadband noise, which a plant with flow saturation or a dead band rectifies; nodes m
+samples apart shrink the weights by about m^n.
 """
 from __future__ import annotations
 
@@ -113,12 +117,24 @@ def extrapolation_weights(order: int, x: float) -> np.ndarray:
     return w
 
 
+def spaced_weights(order: int, x: float, spacing: int = 1) -> np.ndarray:
+    """FIR weights on s1 (newest), s2, ... s_{order*spacing+1} of the polynomial through every ``spacing``-th
+    sample, evaluated ``x`` samples ahead of s1 (zeros between the nodes)."""
+    if isinstance(spacing, bool) or int(spacing) != spacing or spacing < 1:
+        raise InputError(f"polynomial extrapolation spacing must be an integer >= 1 sample, got {spacing}")
+    spacing = int(spacing)
+    w = np.zeros(order * spacing + 1)
+    w[::spacing] = extrapolation_weights(order, x / spacing)
+    return w
+
+
 class PolyExtrapolation(Slave):
-    """Input ``x_t``, output ``u`` = x_t predicted ``tau`` seconds ahead (order 1-3 polynomial, sample time ``dt``)."""
+    """Input ``x_t``, output ``u`` = x_t predicted ``tau`` seconds ahead (order 1-3 polynomial through every
+    ``spacing``-th sample, sample time ``dt``)."""
 
     inputs = {"x_t": 0.0}
     outputs = {"u": 0.0}
-    parameters = {"order": 3, "tau": 0.024, "dt": 1.0 / 4096.0}
+    parameters = {"order": 3, "tau": 0.024, "dt": 1.0 / 4096.0, "spacing": 1}
     feedthrough = {"u": {"x_t"}}
 
     def _setup(self, t0):
@@ -126,8 +142,9 @@ class PolyExtrapolation(Slave):
         if not (v["tau"] >= 0 and v["dt"] > 0):
             raise InputError(f"{self.name}: tau must be >= 0 and dt > 0, got tau={v['tau']}, dt={v['dt']}")
         order = int(v["order"]) if float(v["order"]).is_integer() else v["order"]
-        self._w = [float(c) for c in extrapolation_weights(order, v["tau"] / v["dt"])]
-        self._hist = [v["x_t"]] * order   # s2 .. s_{n+1}: previous targets, newest first
+        extrapolation_weights(order, 0.0)   # checks the order
+        self._w = [float(c) for c in spaced_weights(order, v["tau"] / v["dt"], v["spacing"])]
+        self._hist = [v["x_t"]] * (len(self._w) - 1)   # s2 ..: previous targets, newest first
 
     def _outputs(self):
         v = self.values
@@ -157,4 +174,4 @@ class PolyExtrapolation(Slave):
         self._hist = list(internal)
 
 
-__all__ = ["PILeadController", "PolyExtrapolation", "tustin_first_order", "extrapolation_weights"]
+__all__ = ["PILeadController", "PolyExtrapolation", "tustin_first_order", "extrapolation_weights", "spaced_weights"]

@@ -34,7 +34,7 @@ class CForm:
     kind: str
     names: list[str]                  # variable of value reference j
     values: list[float]               # initial v: the named values, then parameters and state
-    n: int = 0                        # state_space: states; poly_extrap: order
+    n: int = 0                        # state_space: states; poly_extrap: history length (order x spacing)
     arr: np.ndarray | None = None     # sensors: noise pairs; state_space: T (n x n+2)
     vectors: tuple | None = None      # state_space: the current and the next [state, u] vector
     n_out: int = 0

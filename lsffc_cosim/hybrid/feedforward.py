@@ -35,6 +35,9 @@ from ..control.converters import convert_array
 DEFAULT_MODEL = {"n_operators": 0, "kernel": "linear", "derivative": "filtered", "derivative_cutoff_hz": 15.0,
                  "lags": 40, "tune": True, "clip_output": False, "random_state": 0}
 EXCITATIONS = ("bln", "chirp")
+#: default rms (m) of the training excitation (run_hybrid's training_rms "auto" takes the predicted target's)
+TRAINING_RMS = 3e-3
+TRAINING_BAND = (0.1, 20.0)   # Hz
 #: LS-SVM variants of the hybrid feed-forward; "auto" fits them all on the training run and keeps the one with the
 #: lowest command error on a validation run of the rig (`select_feedforward`; never the test record).
 #: Each entry: ``model`` (overrides of `DEFAULT_MODEL`) and ``train`` (`train_feedforward` options).
@@ -52,7 +55,7 @@ FF_VARIANTS: dict[str, dict] = {
 FF_DEFAULT = "linear-lags40"
 
 
-def training_signal(kind: str = "bln", rms: float = 3e-3, band=(0.1, 20.0), duration: float = 60.0,
+def training_signal(kind: str = "bln", rms: float = TRAINING_RMS, band=TRAINING_BAND, duration: float = 60.0,
                     fs: float = 4096.0, seed: int = 1) -> np.ndarray:
     """Command for the training run (m): band-limited noise (``rms``) or a linear chirp (amplitude rms*sqrt 2)."""
     if kind == "bln":
@@ -85,6 +88,65 @@ def rig_response(u: np.ndarray, fs: float = 4096.0, seed: int = 0, perturbation=
     return res["daq.x_m"]
 
 
+def _high_pass_noise(n: int, fs: float, fc: float, seed: int) -> np.ndarray:
+    """Unit-rms white noise with its content below ``fc`` removed (zero-phase 4th-order Butterworth)."""
+    import scipy.signal
+
+    w = np.random.default_rng(seed).standard_normal(n)
+    w = scipy.signal.sosfiltfilt(scipy.signal.butter(4, fc, fs=fs, btype="high", output="sos"), w)
+    return w / np.std(w)
+
+
+#: longest rig delay `identify_delay` looks for (s)
+DELAY_MAX = 0.1
+
+
+def identify_delay(excitation: str = "bln", rms: float = TRAINING_RMS, band=TRAINING_BAND, duration: float = 60.0,
+                   fs: float = 4096.0, seed: int = 1, params="benchmark2020", variant: str = "linear",
+                   plant=None, cache: bool = True, progress: bool = False) -> float:
+    """The rig's delay (s) from command to measured displacement, identified on a training run (the excitation of
+    `train_feedforward`, the same seeds; never the test record): the lag that maximises the cross-correlation of
+    x_m with the command, as the benchmark's J1 defines it, searched up to `DELAY_MAX`, refined to a fraction of a
+    sample by the parabola through the peak and its neighbours."""
+    from ..progress import log
+
+    key = {"what": "delay", "excitation": excitation, "rms": rms, "band": list(band), "duration": duration,
+           "fs": fs, "seed": seed, "actuator": _actuator_key(params), "variant": variant, "version": 1,
+           "code": source_digest("lsffc_cosim/hybrid", "lsffc_cosim/plant", "lsffc_cosim/cosim", "fmu")}
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    path = cache_dir() / "hybrid" / f"delay-{digest}.json"
+    if cache and plant is None and path.is_file():
+        try:
+            return float(json.loads(path.read_text())["delay_s"])
+        except (ValueError, OSError, KeyError, TypeError):
+            pass
+    u = training_signal(excitation, rms, band, duration, fs, seed)
+    log(f"[hybrid] identifying the rig delay: {excitation} {band[0]:g}-{band[1]:g} Hz, {duration:g} s", progress)
+    x = rig_response(u, fs, seed=seed + 1000, plant=plant, params=params, variant=variant)
+    delay = delay_from_response(u, x, fs)
+    if cache and plant is None:
+        from ..atomic import write_json
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_json(path, {"delay_s": delay, "key": key})
+    return delay
+
+
+def delay_from_response(u: np.ndarray, x: np.ndarray, fs: float, max_delay: float = DELAY_MAX) -> float:
+    """Lag (s) of ``x`` behind ``u`` at the peak of their cross-correlation (0 .. ``max_delay``)."""
+    n = int(round(max_delay * fs))
+    if u.size <= 2 * n:
+        raise InputError(f"delay identification needs more than {2 * n} samples, got {u.size}")
+    m = u.size - n
+    c = np.array([np.dot(x[j:j + m], u[:m]) for j in range(n + 1)])
+    j = int(np.argmax(c))
+    frac = 0.0
+    if 0 < j < n:
+        a, b, d = c[j - 1], c[j], c[j + 1]
+        den = a - 2 * b + d
+        frac = 0.5 * (a - d) / den if den < 0 else 0.0
+    return float((j + frac) / fs)
+
+
 def _zero_phase(x, fs, fc):
     import scipy.signal
 
@@ -92,13 +154,17 @@ def _zero_phase(x, fs, fc):
     return scipy.signal.sosfiltfilt(sos, x)
 
 
-def train_feedforward(excitation: str = "bln", rms: float = 3e-3, band=(0.1, 20.0), duration: float = 60.0,
+def train_feedforward(excitation: str = "bln", rms: float = TRAINING_RMS, band=TRAINING_BAND, duration: float = 60.0,
                       fs: float = 4096.0, seed: int = 1, prefilter_hz: float = 50.0, model_params: dict | None = None,
-                      prefilter_x_hz: float | None | str = "same",
-                      perturbation=None, plant=None, cache: bool = True, progress: bool = False,
-                      params="benchmark2020", variant: str = "linear"):
+                      prefilter_x_hz: float | None | str = "same", hf_noise_std: float = 0.0,
+                      hf_noise_hz: float | None = None, perturbation=None, plant=None, cache: bool = True,
+                      progress: bool = False, params="benchmark2020", variant: str = "linear"):
     """Fit the inverse model on the rig's response to a training excitation; returns the fitted model.
-    ``params``/``variant``: the rig's actuator (parameter set and model variant; ``plant``, an FMU, overrides)."""
+    ``params``/``variant``: the rig's actuator (parameter set and model variant; ``plant``, an FMU, overrides).
+    ``hf_noise_std`` > 0 (m) adds seeded white noise high-passed at ``hf_noise_hz`` (default ``prefilter_hz``) to the
+    regressor x (the command u is left as it is): the fit then pays for any gain above that frequency, where the
+    loop feeds the model nothing but A/D quantum and noise, and not for gain inside the band (a frequency-weighted
+    ridge; raw training data penalise the gain at every frequency, which biases the in-band fit)."""
     from ..learning.inverse import InverseHysteresisModel
     from ..progress import log
 
@@ -106,6 +172,7 @@ def train_feedforward(excitation: str = "bln", rms: float = 3e-3, band=(0.1, 20.
     key = {"excitation": excitation, "rms": rms, "band": list(band), "duration": duration, "fs": fs,
            "seed": seed, "prefilter_hz": prefilter_hz, "params": model, "perturbation": perturbation,
            **({} if prefilter_x_hz == "same" else {"prefilter_x_hz": prefilter_x_hz}),
+           **({"hf_noise_std": hf_noise_std, "hf_noise_hz": hf_noise_hz} if hf_noise_std else {}),
            "version": 1, "actuator": _actuator_key(params), "variant": variant,
            "code": source_digest("lsffc_cosim/learning", "lsffc_cosim/hybrid", "lsffc_cosim/plant",
                                  "lsffc_cosim/fmi", "lsffc_cosim/cosim", "fmu")}
@@ -123,6 +190,10 @@ def train_feedforward(excitation: str = "bln", rms: float = 3e-3, band=(0.1, 20.
                        variant=variant)
     px = prefilter_hz if prefilter_x_hz == "same" else prefilter_x_hz
     xf = x_m if px is None else _zero_phase(x_m, fs, px)
+    if hf_noise_std:
+        if not (hf_noise_std > 0 and np.isfinite(hf_noise_std)):
+            raise InputError(f"hf_noise_std must be a number >= 0 (m), got {hf_noise_std!r}")
+        xf = xf + hf_noise_std * _high_pass_noise(xf.size, fs, hf_noise_hz or prefilter_hz, seed + 3000)
     uf = _zero_phase(u, fs, prefilter_hz)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=RuntimeWarning)
@@ -171,7 +242,7 @@ def select_feedforward(ff_variant: str = FF_DEFAULT, progress: bool = False, **t
         keep = ("excitation", "rms", "band", "fs", "perturbation", "plant", "params", "variant")
         kw = {k: v for k, v in train_kwargs.items() if k in keep}
         fs = kw.get("fs", 4096.0)
-        u = training_signal(kw.get("excitation", "bln"), kw.get("rms", 3e-3), kw.get("band", (0.1, 20.0)),
+        u = training_signal(kw.get("excitation", "bln"), kw.get("rms", TRAINING_RMS), kw.get("band", TRAINING_BAND),
                             VALIDATION["duration"], fs, train_kwargs.get("seed", 1) + VALIDATION["seed_offset"])
         x = rig_response(u, fs, seed=train_kwargs.get("seed", 1) + 2000, perturbation=kw.get("perturbation"),
                          plant=kw.get("plant"), params=kw.get("params", "benchmark2020"),

@@ -88,6 +88,61 @@ def validate(setup: HybridSetup) -> None:
         raise InputError(f"seed must be an integer >= 0, got {setup.seed!r}")
 
 
+#: training_band "auto": BAND_MARGIN x the frequency holding BAND_POWER of the predicted target's power
+BAND_POWER, BAND_MARGIN = 0.9999, 1.25
+
+
+def _training_level(setup, rms, band) -> tuple[float, tuple[float, float]]:
+    """(rms in m, (low, high) in Hz) of the training excitation: given, default, or "auto" from the target the
+    models predict for this run (`scenario.predicted_target`)."""
+    from .feedforward import TRAINING_BAND, TRAINING_RMS
+
+    x = None
+    if "auto" in (rms, band):
+        from .scenario import predicted_target
+        x = predicted_target(setup)
+    if rms is None:
+        rms = TRAINING_RMS
+    elif rms == "auto":
+        rms = float(f"{np.std(x):.3g}")
+    if isinstance(rms, bool) or not isinstance(rms, (int, float)) or not 0 < rms < 1:
+        raise InputError(f"training_rms must be 'auto' or a number of metres in (0, 1), got {rms!r}")
+    lo, hi = TRAINING_BAND
+    if band == "auto":
+        p = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
+        f = np.fft.rfftfreq(x.size, setup.dt)
+        hi = float(f"{BAND_MARGIN * f[np.searchsorted(np.cumsum(p) / np.sum(p), BAND_POWER)]:.3g}")
+    elif band is not None:
+        hi = band
+    if isinstance(hi, bool) or not isinstance(hi, (int, float)) or not lo < hi < setup.fs / 2:
+        raise InputError(f"training_band must be 'auto' or an upper edge in Hz in ({lo:g}, {setup.fs / 2:g}), "
+                         f"got {band!r}")
+    return float(rms), (lo, float(hi))
+
+
+def _poly_settings(setup, tau, spacing, training, training_rms, band, plant, variant, progress) -> dict:
+    """tau (s) and node spacing (samples) of the ``poly`` controller, each given, default or "auto" (identified)."""
+    rule = {}
+    if tau is None:
+        tau = setup.poly_tau
+    elif tau == "auto":
+        from .feedforward import identify_delay
+        tau = identify_delay(training, training_rms, band, fs=setup.fs, params=plant, variant=variant,
+                             progress=progress)
+        rule["tau"] = (f"rig delay identified on the training excitation ({training}, rms {training_rms:g} m, "
+                       f"{band[0]:g}-{band[1]:g} Hz): peak of the command/measurement cross-correlation")
+    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0 <= tau < 1:
+        raise InputError(f"poly_tau must be 'auto' or a delay in seconds in [0, 1), got {tau!r}")
+    if spacing is None:
+        spacing = setup.poly_spacing
+    elif spacing == "auto":
+        spacing = max(1, int(round(tau * setup.fs / setup.poly_order)))
+        rule["spacing"] = "nodes span the delay: round(tau fs / order) samples apart"
+    if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
+        raise InputError(f"poly_spacing must be 'auto' or an integer >= 1 (samples), got {spacing!r}")
+    return {"tau_s": float(tau), "spacing": int(spacing), "order": setup.poly_order, "rule": rule}
+
+
 #: a window whose lead-in (|ag| below this fraction of the record's peak) is longer than LEAD_IN_MAX of it
 LEAD_IN_LEVEL, LEAD_IN_MAX = 1e-3, 0.5
 
@@ -110,13 +165,23 @@ def record_warnings(setup: HybridSetup) -> list[str]:
 def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm", trials=0, seed=0,
                scheduler=None, out_dir="hybrid-out", progress=True, duration=None, integrator=None,
                noise=True, workers=None, feedforward=None, training="bln", plant="benchmark2020",
-               variant="linear", ff_variant="linear-lags40", **setup_options) -> dict:
+               variant="linear", ff_variant="linear-lags40", training_rms=None, training_band=None, poly_tau=None,
+               poly_spacing=None, **setup_options) -> dict:
     """Run the nominal hybrid simulation and ``trials`` perturbed ones; write the report; return the summary.
 
     ``feedforward``: a fitted model or model file for ``lssvm``/``lssvm+fb`` (default: trained here on the
     nominal rig's response to ``training`` = "bln" (band-limited noise 0.1-20 Hz) or "chirp" (0.1-20 Hz), cached).
     ``plant``/``variant``: the actuator in place of the benchmark's transfer system (parameter set, model
     variant); ``ff_variant``: the LS-SVM variant (`feedforward.FF_VARIANTS`, or "auto": the lowest training CV cost).
+    ``training_rms``: rms (m) of the training excitation (None: `feedforward.TRAINING_RMS`), or "auto": the rms of
+    the target predicted from the models before the run (`scenario.predicted_target`), so the rig is trained where
+    the test will drive it (a 3 mm, 0.1-20 Hz noise asks 0.22 m/s rms, the no-load speed of a 25 kN actuator).
+    ``training_band``: upper edge (Hz) of the training excitation (None: `feedforward.TRAINING_BAND`'s), or "auto":
+    `BAND_MARGIN` x the frequency below which `BAND_POWER` of the predicted target's power lies (a fit weighs the
+    band by the excitation's spectrum; flat noise to 20 Hz spends the model on content the test does not have).
+    ``poly_tau`` (s) / ``poly_spacing`` (samples) of ``poly`` (None: the `HybridSetup` defaults, 24 ms and 1), or
+    "auto": the rig delay identified on the training excitation (`feedforward.identify_delay`) and nodes that span
+    it (spacing = round(tau fs / order)).
     ``setup_options``: further `HybridSetup` fields. ``structure``: a case name, an M, K, C JSON file or
     ``"opensees:FILE.py"`` (an openseespy model file, `opensees_model`); ``integrator`` None: ``exact`` for
     matrices, ``newmark`` (OpenSees NewmarkExplicit) for an OpenSees model.
@@ -140,6 +205,9 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                         integrator=integrator, noise=noise, seed=int(seed), plant=plant, plant_variant=variant,
                         **setup_options)
     validate(setup)
+    training_rms, band = _training_level(setup, training_rms, training_band)
+    poly = _poly_settings(setup, poly_tau, poly_spacing, training, training_rms, band, plant, variant, progress)
+    setup = replace(setup, poly_tau=poly["tau_s"], poly_spacing=poly["spacing"])
     warnings = record_warnings(setup)
     for w in warnings:
         log(f"[hybrid] warning: {w}", True)
@@ -161,7 +229,8 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
             model = feedforward
         else:
             model, chosen, costs = select_feedforward(ff_variant, progress=progress, excitation=training,
-                                                      params=plant, variant=variant)
+                                                      params=plant, variant=variant, rms=training_rms,
+                                                      band=band)
             ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_rel_error": costs,
                             "rule": "lowest RMS command error on a validation run of the rig, raw measured x"}
         if isinstance(model, (str, Path)):
@@ -214,7 +283,10 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                   "partition_specimen": setup.partition_specimen,
                   "feedforward_model": ff_path, "feedforward_variant": ff_selection,
                   "plant": _name(plant), "plant_variant": variant,
-                  "training": training if ff_path and feedforward is None else None},
+                  "training": training if ff_path and feedforward is None else None,
+                  "training_rms_m": training_rms if ff_path and feedforward is None else None,
+                  "training_band_hz": list(band) if ff_path and feedforward is None else None,
+                  "poly": poly if controller == "poly" else None},
         "timing": {"wall_s": round(run.wall_s, 3), "us_per_step": round(run.us_per_step, 2),
                    "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},
     }

@@ -53,6 +53,7 @@ class HybridSetup:
     plant_variant: str = "linear"       # its model variant (lsffc_cosim.plant.model.VARIANTS)
     poly_order: int = 3
     poly_tau: float = 0.024
+    poly_spacing: int = 1               # samples between the polynomial's nodes (vrths_sample.PolyExtrapolation)
     feedforward: Any = None             # fitted InverseHysteresisModel or a model file, for lssvm*
     feedforward_backend: str = "fmu"    # "fmu": native C FMU generated from the model; "slave": Python slave
     fb_kp: float = 0.5                  # feedback correction of lssvm+fb: u = u_ff + kp e + ki int(e)
@@ -115,7 +116,8 @@ def _controller(setup: HybridSetup):
             return {"ctrl": PILeadController("ctrl", parameters={"dt": dt})}, [], ["ctrl.x_t"], ["ctrl.x_m"], "ctrl.u"
         if c == "poly":
             from ..control.vrths_sample import PolyExtrapolation
-            s = PolyExtrapolation("ctrl", parameters={"order": setup.poly_order, "tau": setup.poly_tau, "dt": dt})
+            s = PolyExtrapolation("ctrl", parameters={"order": setup.poly_order, "tau": setup.poly_tau, "dt": dt,
+                                                         "spacing": setup.poly_spacing})
             return {"ctrl": s}, [], ["ctrl.x_t"], [], "ctrl.u"
         from .feedforward import controller_components
         if setup.feedforward is None:
@@ -220,6 +222,17 @@ def reference_response(setup: HybridSetup, part, ag) -> np.ndarray:
             _REFERENCES.pop(next(iter(_REFERENCES)))
         _REFERENCES[key] = x_ref.copy()
     return x_ref
+
+
+def predicted_target(setup: HybridSetup) -> np.ndarray:
+    """The target x_t this run will ask the actuator for, predicted from the models before anything runs: the
+    reference structure's interface-DOF response to the record (the J4 reference; no rig, no measured run)."""
+    from dataclasses import replace
+
+    slaves, _, _, _, _, ag, part = build(replace(setup, controller="none"))
+    for s in slaves.values():
+        s.close()
+    return reference_response(setup, part, ag)[part.dof]
 
 
 def fastpath_problem(setup: HybridSetup, plant=None) -> str | None:

@@ -1,0 +1,94 @@
+"""Rig identification for the hybrid controllers: the delay of poly ("auto"), the training level ("auto"),
+the out-of-band regularisation of the feed-forward fit."""
+import json
+
+import numpy as np
+import pytest
+
+from lsffc_cosim.cli.main import main
+from lsffc_cosim.errors import InputError
+from lsffc_cosim.hybrid.feedforward import delay_from_response, identify_delay, train_feedforward, training_signal
+from lsffc_cosim.hybrid.scenario import HybridSetup, predicted_target, simulate
+
+FS = 4096.0
+
+
+@pytest.mark.parametrize("lag", [0, 1, 37, 98])
+def test_delay_of_a_delayed_copy_is_its_lag(lag):
+    u = training_signal("bln", 1e-3, (0.1, 20.0), 10.0, FS, seed=3)
+    x = 0.9 * np.r_[np.zeros(lag), u[:u.size - lag]]
+    assert delay_from_response(u, x, FS) == pytest.approx(lag / FS, abs=0.05 / FS)
+
+
+def test_delay_of_a_fractional_lag_is_between_the_samples():
+    # a half-sample delay (the mean of two neighbours) peaks between them
+    u = training_signal("bln", 1e-3, (0.1, 20.0), 10.0, FS, seed=3)
+    x = np.r_[np.zeros(12), u[:-12]]
+    x = 0.5 * (x + np.r_[0.0, x[:-1]])
+    assert delay_from_response(u, x, FS) == pytest.approx(12.5 / FS, abs=0.1 / FS)
+
+
+def test_delay_needs_enough_samples():
+    with pytest.raises(InputError, match="samples"):
+        delay_from_response(np.ones(100), np.ones(100), FS)
+
+
+@pytest.mark.slow
+def test_identified_benchmark_delay_matches_its_transfer_function(tmp_path, monkeypatch):
+    # the benchmark plant's delay from its transfer function: 25.0 ms at 1 Hz, 19 ms at 10 Hz
+    # (hybrid-simulation reference); a 0.1-20 Hz noise weighs the band, so the peak lies between them
+    monkeypatch.setenv("LSFFC_COSIM_CACHE", str(tmp_path))
+    d = identify_delay(duration=20.0)
+    assert 0.015 < d < 0.025
+    assert identify_delay(duration=20.0) == d   # cached, same value
+
+
+def test_predicted_target_is_the_runs_reference():
+    setup = HybridSetup(controller="sample", duration=3.0)
+    x = predicted_target(setup)
+    run = simulate(setup)
+    assert np.array_equal(x, run.x_ref[0])
+
+
+@pytest.mark.slow
+def test_hf_noise_bounds_the_feed_forward_gain_above_the_band():
+    # the same fit with out-of-band noise on the regressor: less gain on content above the band, same in it
+    kw = dict(duration=15.0, model_params={"tune": False, "gamma": 1e5}, cache=False)
+    plain = train_feedforward(**kw)
+    reg = train_feedforward(hf_noise_std=2e-5, **kw)
+    t = np.arange(8192) / FS
+    hf = 1e-5 * np.sin(2 * np.pi * 300 * t)
+    lf = 1e-3 * np.sin(2 * np.pi * 2 * t)
+    g = {name: [np.std(m.predict(s, 1 / FS)[4096:]) / np.std(s[4096:]) for s in (hf, lf)]
+         for name, m in (("plain", plain), ("reg", reg))}
+    assert g["reg"][0] < 0.2 * g["plain"][0]
+    assert g["reg"][1] == pytest.approx(g["plain"][1], rel=0.05)
+    with pytest.raises(InputError, match="hf_noise_std"):
+        train_feedforward(hf_noise_std=-1.0, **kw)
+
+
+@pytest.mark.parametrize("args,msg", [(["--poly-tau", "x"], "--poly-tau"), (["--poly-spacing", "2.5"], "--poly-spacing"),
+                                      (["--training-rms", "-1"], "--training-rms")])
+def test_cli_rejects_bad_identification_options(tmp_path, capsys, args, msg):
+    with pytest.raises(SystemExit) as e:
+        main(["hybrid", *args, "--out", str(tmp_path / "o"), "--quiet"])
+    assert e.value.code == 2 and msg in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_run_hybrid_rejects_a_bad_training_rms(tmp_path):
+    from lsffc_cosim.hybrid.run import run_hybrid
+
+    with pytest.raises(InputError, match="training_rms"):
+        run_hybrid(controller="lssvm", training_rms=0.0, out_dir=tmp_path / "o", progress=False)
+
+
+def test_cli_poly_auto_records_the_identified_settings(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("LSFFC_COSIM_CACHE", str(tmp_path / "cache"))
+    rc = main(["hybrid", "--controller", "poly", "--poly-tau", "auto", "--poly-spacing", "auto", "--duration", "6",
+               "--training-rms", "auto", "--out", str(tmp_path / "o"), "--quiet"])
+    assert rc == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    poly = s["setup"]["poly"]
+    assert 0.015 < poly["tau_s"] < 0.025 and poly["spacing"] == round(poly["tau_s"] * FS / 3)
+    assert "tau" in poly["rule"] and "spacing" in poly["rule"]
