@@ -28,10 +28,26 @@ import time
 from pathlib import Path
 
 SETS = ("lab25kn-paper", "hifij-hysteretic")   # the numerical study's sets (lab25kn is the hybrid's)
-HYBRID_ROWS = (("sample", "sample", None), ("poly", "poly", None),
-               ("linear feed-forward (linear-lags40)", "lssvm", "linear-lags40"),
-               ("linear feed-forward on raw x (linear-lags40-raw)", "lssvm", "linear-lags40-raw"),
-               ("LS-SVM best (auto, training data)", "lssvm", "auto"))
+#: (label, run_hybrid options): the benchmark's controllers as published, then the same fitted to the rig by the
+#: identification rules (training level/band and poly's delay from the predicted target and a training run)
+AUTO = {"training_rms": "auto", "training_band": "auto"}
+HYBRID_ROWS = (
+    ("none", {"controller": "none"}),
+    ("sample", {"controller": "sample"}),
+    ("poly (tau 24 ms)", {"controller": "poly"}),
+    ("poly, tau + spacing identified", {"controller": "poly", "poly_tau": "auto", "poly_spacing": "auto", **AUTO}),
+    ("linear feed-forward (linear-lags40)", {"controller": "lssvm", "ff_variant": "linear-lags40"}),
+    ("linear feed-forward on raw x (linear-lags40-raw)", {"controller": "lssvm", "ff_variant": "linear-lags40-raw"}),
+    ("LS-SVM best (auto, training data)", {"controller": "lssvm", "ff_variant": "auto"}),
+    ("linear-lags40, training level/band auto", {"controller": "lssvm", "ff_variant": "linear-lags40", **AUTO}),
+    ("linear-lags160-bl, training auto", {"controller": "lssvm", "ff_variant": "linear-lags160-bl", **AUTO}),
+    ("stopxdot10-lags160-bl, training auto", {"controller": "lssvm", "ff_variant": "stopxdot10-lags160-bl", **AUTO}),
+    ("linear-lags40 + fb, training auto", {"controller": "lssvm+fb", "ff_variant": "linear-lags40", **AUTO}),
+    ("linear-lags160-bl + fb, training auto", {"controller": "lssvm+fb", "ff_variant": "linear-lags160-bl", **AUTO}),
+    ("stopxdot10-lags160-bl + fb, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "stopxdot10-lags160-bl", **AUTO}),
+    ("LS-SVM best (auto) + fb, training auto", {"controller": "lssvm+fb", "ff_variant": "auto", **AUTO}),
+)
 
 
 def _fmt(v, nd=3):
@@ -84,26 +100,26 @@ def experimental(out: Path, quick: bool) -> list[list]:
     ]
 
 
-def hybrid(out: Path, quick: bool) -> list[list]:
+def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hysteretic") -> list[list]:
     from lsffc_cosim.hybrid.run import run_hybrid
 
     rows = []
-    for label, controller, ffv in HYBRID_ROWS:
-        kw = {"ff_variant": ffv} if ffv else {}
-        s = run_hybrid(structure="case1", record="elcentro", scale=0.4, controller=controller,
-                       out_dir=out / f"hybrid-{controller}-{ffv or 'none'}", progress=False,
-                       duration=10.0 if quick else None, plant="lab25kn", variant="hysteretic", **kw)
+    for i, (label, kw) in enumerate(HYBRID_ROWS):
+        s = run_hybrid(structure="case1", record="elcentro", scale=0.4, out_dir=out / f"hybrid-{plant}-{i:02d}",
+                       progress=False, duration=10.0 if quick else None, plant=plant, variant=variant, **kw)
         J, Ja = s.get("J") or {}, s.get("J_actuator") or {}
         floor = s.get("noise_floor_J2_pct") or 0.0
         j2 = J.get("J2")
         above = math.sqrt(max(j2 ** 2 - floor ** 2, 0.0)) if j2 is not None else None
         chosen = (s["setup"].get("feedforward_variant") or {}).get("chosen")
-        tag = f"hybrid lab25kn, {label}" + (f" -> {chosen}" if chosen and ffv == "auto" else "")
+        tag = f"hybrid {plant}, {label}" + (f" -> {chosen}" if chosen and kw.get("ff_variant") == "auto" else "")
         rows += [[tag, "J2 above the noise floor (%)", "<= 1", _fmt(above), above is not None and above <= 1.0],
                  [tag, "J2 of the noise-free actuator (J_actuator) (%)", "<= 1", _fmt(Ja.get("J2")),
                   Ja.get("J2") is not None and Ja["J2"] <= 1.0],
                  [tag, "J4 (%)", "<= 5", _fmt(J.get("J4")), J.get("J4") is not None and J["J4"] <= 5.0],
                  [tag, "J2 (%), noise floor (%)", "", f"{_fmt(j2)}, {_fmt(floor)}", None]]
+        print(f"# {tag}: J2 {_fmt(j2)} above floor {_fmt(above)} J_actuator {_fmt(Ja.get('J2'))} "
+              f"J4 {_fmt(J.get('J4'))}" + ("" if s.get("stable") else " (unstable)"), flush=True)
     return rows
 
 
@@ -112,6 +128,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="keep every study's folder here (default: a temporary folder)")
     ap.add_argument("--quick", action="store_true", help="the studies' quick configurations (not the targets)")
     ap.add_argument("--only", default="numerical,experimental,hybrid")
+    ap.add_argument("--hybrid-plant", default="lab25kn:hysteretic", metavar="SET:VARIANT",
+                    help="actuator of the hybrid part (default lab25kn:hysteretic; benchmark2020:linear for the "
+                         "benchmark's own transfer system, to compare)")
     args = ap.parse_args(argv)
     tmp = None
     if args.out is None:
@@ -120,7 +139,9 @@ def main(argv=None) -> int:
     else:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-    parts = {"numerical": numerical, "experimental": experimental, "hybrid": hybrid}
+    hp, _, hv = args.hybrid_plant.partition(":")
+    parts = {"numerical": numerical, "experimental": experimental,
+             "hybrid": lambda o, q: hybrid(o, q, hp, hv or "linear")}
     rows = []
     t0 = time.perf_counter()
     for name in args.only.split(","):

@@ -67,7 +67,8 @@ def test_hf_noise_bounds_the_feed_forward_gain_above_the_band():
         train_feedforward(hf_noise_std=-1.0, **kw)
 
 
-@pytest.mark.parametrize("args,msg", [(["--poly-tau", "x"], "--poly-tau"), (["--poly-spacing", "2.5"], "--poly-spacing"),
+@pytest.mark.parametrize("args,msg", [(["--poly-tau", "x"], "--poly-tau"),
+                                      (["--poly-spacing", "2.5"], "--poly-spacing"),
                                       (["--training-rms", "-1"], "--training-rms")])
 def test_cli_rejects_bad_identification_options(tmp_path, capsys, args, msg):
     with pytest.raises(SystemExit) as e:
@@ -83,6 +84,7 @@ def test_run_hybrid_rejects_a_bad_training_rms(tmp_path):
         run_hybrid(controller="lssvm", training_rms=0.0, out_dir=tmp_path / "o", progress=False)
 
 
+@pytest.mark.slow
 def test_cli_poly_auto_records_the_identified_settings(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("LSFFC_COSIM_CACHE", str(tmp_path / "cache"))
     rc = main(["hybrid", "--controller", "poly", "--poly-tau", "auto", "--poly-spacing", "auto", "--duration", "6",
@@ -92,3 +94,24 @@ def test_cli_poly_auto_records_the_identified_settings(tmp_path, monkeypatch, ca
     poly = s["setup"]["poly"]
     assert 0.015 < poly["tau_s"] < 0.025 and poly["spacing"] == round(poly["tau_s"] * FS / 3)
     assert "tau" in poly["rule"] and "spacing" in poly["rule"]
+
+
+def test_auto_training_level_covers_the_predicted_target():
+    from lsffc_cosim.hybrid.run import BAND_POWER, _training_level
+
+    setup = HybridSetup(duration=20.0)
+    x = predicted_target(setup)
+    rms, (lo, hi) = _training_level(setup, "auto", "auto")
+    # the excitation's peak is the target's peak (3 significant digits)
+    u = training_signal("bln", rms, (lo, hi), fs=FS)
+    assert np.max(np.abs(u)) == pytest.approx(np.max(np.abs(x)), rel=2e-3)
+    # the band holds BAND_POWER of the target's power, with margin
+    p = np.abs(np.fft.rfft(x - x.mean())) ** 2
+    f = np.fft.rfftfreq(x.size, 1 / FS)
+    assert p[f <= hi].sum() / p.sum() >= BAND_POWER
+    assert p[f <= 0.7 * hi].sum() / p.sum() < BAND_POWER + 1e-4
+    # given values pass through, defaults are the benchmark's
+    assert _training_level(setup, None, None) == (3e-3, (0.1, 20.0))
+    assert _training_level(setup, 1e-3, 12.0) == (1e-3, (0.1, 12.0))
+    with pytest.raises(InputError, match="training_band"):
+        _training_level(setup, None, 5000.0)

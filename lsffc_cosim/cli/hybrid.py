@@ -49,9 +49,9 @@ def register(subparsers) -> None:
                    help="excitation the LS-SVM feed-forward is trained on (rig response, open loop): band-limited "
                         "noise or a chirp, 0.1-20 Hz, 60 s (default bln); never the test record")
     p.add_argument("--training-rms", type=_auto_or(1e-3, float), default=None, metavar="MM|auto",
-                   help="rms of the training excitation in mm (default 3); auto: the rms of the target predicted "
-                        "from the structure model and the record before the run (train where the test drives the "
-                        "rig: 3 mm of 0.1-20 Hz noise is the no-load speed of a 25 kN actuator)")
+                   help="rms of the training excitation in mm (default 3); auto: the level whose peak is the peak "
+                        "of the target predicted from the structure model and the record before the run (train where "
+                        "the test drives the rig: 3 mm of 0.1-20 Hz noise is the no-load speed of a 25 kN actuator)")
     p.add_argument("--training-band", type=_auto_or(1.0, float), default=None, metavar="HZ|auto",
                    help="upper edge of the training excitation in Hz (default 20); auto: 1.25 x the frequency below "
                         "which 99.99 %% of the predicted target's power lies")

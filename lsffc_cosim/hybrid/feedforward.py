@@ -30,7 +30,7 @@ from ..control.feedback_correction import FeedbackCorrection  # noqa: F401  (re-
 from ..errors import InputError
 from ..paths import cache_dir, source_digest
 from .excitation import band_limited_noise, chirp
-from ..control.converters import convert_array
+from ..control.converters import ADC_QUANTUM, convert_array
 
 DEFAULT_MODEL = {"n_operators": 0, "kernel": "linear", "derivative": "filtered", "derivative_cutoff_hz": 15.0,
                  "lags": 40, "tune": True, "clip_output": False, "random_state": 0}
@@ -38,6 +38,8 @@ EXCITATIONS = ("bln", "chirp")
 #: default rms (m) of the training excitation (run_hybrid's training_rms "auto" takes the predicted target's)
 TRAINING_RMS = 3e-3
 TRAINING_BAND = (0.1, 20.0)   # Hz
+#: rms (m) of the A/D quantisation error, uniform over one quantum: the level of the "-bl" variants' out-of-band noise
+HF_NOISE_STD = ADC_QUANTUM / np.sqrt(12.0)
 #: LS-SVM variants of the hybrid feed-forward; "auto" fits them all on the training run and keeps the one with the
 #: lowest command error on a validation run of the rig (`select_feedforward`; never the test record).
 #: Each entry: ``model`` (overrides of `DEFAULT_MODEL`) and ``train`` (`train_feedforward` options).
@@ -51,6 +53,13 @@ FF_VARIANTS: dict[str, dict] = {
                         "n_components": 1000}, "train": {}},
     "fig4-lags40-raw": {"model": {"n_operators": 50, "stop_inputs": ("x", "xdot")},
                         "train": {"prefilter_x_hz": None}},
+    # band-limited: a 39 ms window (the rig delay is predicted from a longer past with less gain) and out-of-band
+    # noise of the A/D quantum's rms on the regressor, which is what the loop feeds the model above the band
+    "linear-lags160-bl": {"model": {"lags": 160}, "train": {"hf_noise_std": HF_NOISE_STD}},
+    # the same plus stop operators of xdot: with the inner loop closed the valve's hysteresis is driven by its
+    # command, i.e. by the velocity, so the hysteresis memory of the inverse sits on xdot
+    "stopxdot10-lags160-bl": {"model": {"lags": 160, "n_operators": 10, "stop_inputs": ("xdot",)},
+                              "train": {"hf_noise_std": HF_NOISE_STD}},
 }
 FF_DEFAULT = "linear-lags40"
 

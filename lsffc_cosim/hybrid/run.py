@@ -92,21 +92,17 @@ def validate(setup: HybridSetup) -> None:
 BAND_POWER, BAND_MARGIN = 0.9999, 1.25
 
 
-def _training_level(setup, rms, band) -> tuple[float, tuple[float, float]]:
+def _training_level(setup, rms, band, kind="bln") -> tuple[float, tuple[float, float]]:
     """(rms in m, (low, high) in Hz) of the training excitation: given, default, or "auto" from the target the
-    models predict for this run (`scenario.predicted_target`)."""
-    from .feedforward import TRAINING_BAND, TRAINING_RMS
+    models predict for this run (`scenario.predicted_target`): the band holding `BAND_POWER` of its power (times
+    `BAND_MARGIN`), the level at which the excitation's peak equals the target's (the feed-forward then stays inside
+    its training range, and a hysteretic rig is trained on loops of the test's size)."""
+    from .feedforward import TRAINING_BAND, TRAINING_RMS, training_signal
 
     x = None
     if "auto" in (rms, band):
         from .scenario import predicted_target
         x = predicted_target(setup)
-    if rms is None:
-        rms = TRAINING_RMS
-    elif rms == "auto":
-        rms = float(f"{np.std(x):.3g}")
-    if isinstance(rms, bool) or not isinstance(rms, (int, float)) or not 0 < rms < 1:
-        raise InputError(f"training_rms must be 'auto' or a number of metres in (0, 1), got {rms!r}")
     lo, hi = TRAINING_BAND
     if band == "auto":
         p = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
@@ -117,6 +113,14 @@ def _training_level(setup, rms, band) -> tuple[float, tuple[float, float]]:
     if isinstance(hi, bool) or not isinstance(hi, (int, float)) or not lo < hi < setup.fs / 2:
         raise InputError(f"training_band must be 'auto' or an upper edge in Hz in ({lo:g}, {setup.fs / 2:g}), "
                          f"got {band!r}")
+    if rms is None:
+        rms = TRAINING_RMS
+    elif rms == "auto":
+        # crest factor at the default level (a unit rms would meet the converters' +-3.8 limit)
+        crest = float(np.max(np.abs(training_signal(kind, TRAINING_RMS, (lo, hi), fs=setup.fs)))) / TRAINING_RMS
+        rms = float(f"{np.max(np.abs(x)) / crest:.3g}")
+    if isinstance(rms, bool) or not isinstance(rms, (int, float)) or not 0 < rms < 1:
+        raise InputError(f"training_rms must be 'auto' or a number of metres in (0, 1), got {rms!r}")
     return float(rms), (lo, float(hi))
 
 
@@ -173,9 +177,10 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     nominal rig's response to ``training`` = "bln" (band-limited noise 0.1-20 Hz) or "chirp" (0.1-20 Hz), cached).
     ``plant``/``variant``: the actuator in place of the benchmark's transfer system (parameter set, model
     variant); ``ff_variant``: the LS-SVM variant (`feedforward.FF_VARIANTS`, or "auto": the lowest training CV cost).
-    ``training_rms``: rms (m) of the training excitation (None: `feedforward.TRAINING_RMS`), or "auto": the rms of
-    the target predicted from the models before the run (`scenario.predicted_target`), so the rig is trained where
-    the test will drive it (a 3 mm, 0.1-20 Hz noise asks 0.22 m/s rms, the no-load speed of a 25 kN actuator).
+    ``training_rms``: rms (m) of the training excitation (None: `feedforward.TRAINING_RMS`), or "auto": the level
+    whose peak is the peak of the target predicted from the models before the run (`scenario.predicted_target`), so
+    the rig is trained where the test will drive it (a 3 mm, 0.1-20 Hz noise asks 0.22 m/s rms, the no-load speed
+    of a 25 kN actuator).
     ``training_band``: upper edge (Hz) of the training excitation (None: `feedforward.TRAINING_BAND`'s), or "auto":
     `BAND_MARGIN` x the frequency below which `BAND_POWER` of the predicted target's power lies (a fit weighs the
     band by the excitation's spectrum; flat noise to 20 Hz spends the model on content the test does not have).
@@ -205,7 +210,7 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                         integrator=integrator, noise=noise, seed=int(seed), plant=plant, plant_variant=variant,
                         **setup_options)
     validate(setup)
-    training_rms, band = _training_level(setup, training_rms, training_band)
+    training_rms, band = _training_level(setup, training_rms, training_band, training)
     poly = _poly_settings(setup, poly_tau, poly_spacing, training, training_rms, band, plant, variant, progress)
     setup = replace(setup, poly_tau=poly["tau_s"], poly_spacing=poly["spacing"])
     warnings = record_warnings(setup)
