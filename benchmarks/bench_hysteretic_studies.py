@@ -1,6 +1,7 @@
 """Issue 12 targets: the three studies on the hysteretic actuator sets, one table.
 
     .venv/bin/python benchmarks/bench_hysteretic_studies.py [--out DIR] [--quick] [--only numerical,experimental,hybrid]
+        [--hybrid-plant SET:VARIANT]
 
 Runs (each through the CLI's library entry, results kept under --out, default a temporary folder):
 
@@ -12,7 +13,11 @@ Runs (each through the CLI's library entry, results kept under --out, default a 
   variant's max steady NE over the test sets of Models 1-4 (target <= 3 %);
 * hybrid, benchmark Case 1, El Centro x 0.4, `lab25kn` hysteretic in place of the transfer system: J2, J2 above
   the noise floor sqrt(J2^2 - floor^2) (target <= 1 %), J2 of the noise-free actuator displacement (<= 1 %), J4
-  (<= 5 %), for the sample, poly, linear feed-forward and best (auto) LS-SVM controllers.
+  (<= 5 %), for the benchmark's sample and poly controllers as published, poly with its delay and node spacing
+  identified on the rig, the linear feed-forward, the band-limited variants and the best (auto) LS-SVM, with and
+  without the PI correction (`lssvm+fb`), trained as before and with the training level/band from the predicted
+  target (`training_rms`/`training_band` "auto"). ``--only hybrid --hybrid-plant benchmark2020:linear`` gives the
+  same rows on the benchmark's own transfer system.
 
 Timings are wall-clock on this machine; they are upper bounds when other work shares the cores (the table prints
 the load average).

@@ -115,3 +115,22 @@ def test_auto_training_level_covers_the_predicted_target():
     assert _training_level(setup, 1e-3, 12.0) == (1e-3, (0.1, 12.0))
     with pytest.raises(InputError, match="training_band"):
         _training_level(setup, None, 5000.0)
+
+
+def test_cli_fb_gains_reach_the_setup(tmp_path, monkeypatch):
+    import lsffc_cosim.hybrid.run as run
+
+    seen = {}
+
+    def fake(**kw):
+        seen.update(kw)
+        raise InputError("stop here")
+    monkeypatch.setattr(run, "run_hybrid", fake)
+    rc = main(["hybrid", "--controller", "lssvm+fb", "--fb-kp", "1.5", "--fb-ki", "30", "--out", str(tmp_path / "o"),
+               "--quiet"])
+    assert rc == 2 and seen["fb_kp"] == 1.5 and seen["fb_ki"] == 30.0
+    seen.clear()   # not given: not passed, so the HybridSetup defaults hold
+    main(["hybrid", "--out", str(tmp_path / "q"), "--quiet"])
+    assert "fb_kp" not in seen and seen["poly_tau"] is None and seen["training_rms"] is None
+    with pytest.raises(SystemExit):
+        main(["hybrid", "--fb-kp", "auto", "--out", str(tmp_path / "r"), "--quiet"])

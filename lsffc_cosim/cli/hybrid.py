@@ -62,6 +62,10 @@ def register(subparsers) -> None:
                    help="samples between the nodes of poly's polynomial (default 1: consecutive samples); auto: "
                         "nodes that span the delay, round(tau fs / 3); wider nodes keep the A/D quantum of the target "
                         "out of the command")
+    p.add_argument("--fb-kp", type=_auto_or(1.0, float, auto=False), default=None, metavar="KP",
+                   help="proportional gain of lssvm+fb's PI correction on x_t - x_m (default 0.5)")
+    p.add_argument("--fb-ki", type=_auto_or(1.0, float, auto=False), default=None, metavar="KI",
+                   help="integral gain of lssvm+fb's PI correction in 1/s (default 20)")
     p.add_argument("--no-noise", action="store_true", help="switch the sensor noise off")
     p.add_argument("--partition", default="nominal", choices=["nominal", "actual"],
                    help="specimen stiffness taken out of the numerical part in perturbed trials: the nominal one "
@@ -84,22 +88,27 @@ def register(subparsers) -> None:
     p.set_defaults(func=_run)
 
 
-def _auto_or(unit, kind):
-    """argparse type: "auto", or a number > 0 (>= 0 for a delay) converted to SI by ``unit``."""
+def _auto_or(unit, kind, auto: bool = True):
+    """argparse type: "auto" (if ``auto``), or a finite number >= 0 converted to SI by ``unit``."""
     import argparse
 
     def parse(text: str):
-        if text == "auto":
+        if auto and text == "auto":
             return "auto"
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not 'auto' or {'an integer' if kind is int else 'a number'}: "
-                                             f"{text!r}") from None
+            what = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"not 'auto' or {what}: {text!r}" if auto else
+                                             f"not {what}: {text!r}") from None
         if not value >= 0 or value in (float("inf"),):
             raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
         return value * unit if kind is float else value
     return parse
+
+
+def _given(**kw) -> dict:
+    return {k: v for k, v in kw.items() if v is not None}
 
 
 def format_J(J: dict) -> str:
@@ -143,7 +152,7 @@ def _run(args) -> int:
                    noise=not args.no_noise, workers=args.workers, partition_specimen=args.partition,
                    training=args.training, structure_fmu=args.structure_fmu, plant=args.plant,
                    variant=args.variant, ff_variant=args.ff_variant, training_rms=args.training_rms,
-                   training_band=args.training_band, poly_tau=args.poly_tau, poly_spacing=args.poly_spacing, fastpath=args.fastpath)
+                   training_band=args.training_band, **_given(fb_kp=args.fb_kp, fb_ki=args.fb_ki), poly_tau=args.poly_tau, poly_spacing=args.poly_spacing, fastpath=args.fastpath)
     J = s["J"]
     if J:
         print(format_J(J))
