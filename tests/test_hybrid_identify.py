@@ -133,4 +133,28 @@ def test_cli_fb_gains_reach_the_setup(tmp_path, monkeypatch):
     main(["hybrid", "--out", str(tmp_path / "q"), "--quiet"])
     assert "fb_kp" not in seen and seen["poly_tau"] is None and seen["training_rms"] is None
     with pytest.raises(SystemExit):
-        main(["hybrid", "--fb-kp", "auto", "--out", str(tmp_path / "r"), "--quiet"])
+        main(["hybrid", "--fb-ki", "auto", "--out", str(tmp_path / "r"), "--quiet"])
+
+
+@pytest.mark.slow
+def test_fb_gains_auto_picks_the_lowest_validation_cost_on_another_record(tmp_path):
+    from lsffc_cosim.hybrid.run import FB_GRID, run_hybrid
+
+    model = train_feedforward(duration=15.0, model_params={"tune": False, "gamma": 1e5}, cache=False)
+    s = run_hybrid(controller="lssvm+fb", feedforward=model, fb_gains="auto", duration=6.0,
+                   out_dir=tmp_path / "o", progress=False)
+    fb = s["setup"]["fb"]
+    sel = fb["selection"]
+    costs = sel["validation_J_actuator_J2"]
+    assert sel["validation_record"] == "kobe" and len(costs) == len(FB_GRID)
+    assert costs[f"kp={fb['kp']:g},ki={fb['ki']:g}"] == min(costs.values())
+    # the recorded cost is that of the validation run, recomputed here
+    again = simulate(HybridSetup(controller="lssvm+fb", record="kobe", duration=6.0, feedforward=model,
+                                 fb_kp=fb["kp"], fb_ki=fb["ki"]))
+    assert again.J_actuator["J2"] == pytest.approx(min(costs.values()), rel=1e-12)
+
+
+def test_cli_fb_ki_with_fb_kp_auto_is_refused(tmp_path, capsys):
+    rc = main(["hybrid", "--controller", "lssvm+fb", "--fb-kp", "auto", "--fb-ki", "5", "--out", str(tmp_path / "o"),
+               "--quiet"])
+    assert rc == 2 and "--fb-ki" in capsys.readouterr().err

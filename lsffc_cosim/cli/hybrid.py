@@ -62,8 +62,10 @@ def register(subparsers) -> None:
                    help="samples between the nodes of poly's polynomial (default 1: consecutive samples); auto: "
                         "nodes that span the delay, round(tau fs / 3); wider nodes keep the A/D quantum of the target "
                         "out of the command")
-    p.add_argument("--fb-kp", type=_auto_or(1.0, float, auto=False), default=None, metavar="KP",
-                   help="proportional gain of lssvm+fb's PI correction on x_t - x_m (default 0.5)")
+    p.add_argument("--fb-kp", type=_auto_or(1.0, float), default=None, metavar="KP|auto",
+                   help="proportional gain of lssvm+fb's PI correction on x_t - x_m (default 0.5); auto: kp and ki "
+                        "chosen together from a small grid on a validation run under another shipped record (kobe "
+                        "for elcentro), never the evaluated one")
     p.add_argument("--fb-ki", type=_auto_or(1.0, float, auto=False), default=None, metavar="KI",
                    help="integral gain of lssvm+fb's PI correction in 1/s (default 20)")
     p.add_argument("--no-noise", action="store_true", help="switch the sensor noise off")
@@ -107,8 +109,14 @@ def _auto_or(unit, kind, auto: bool = True):
     return parse
 
 
-def _given(**kw) -> dict:
-    return {k: v for k, v in kw.items() if v is not None}
+def _fb_options(args) -> dict:
+    from ..errors import InputError
+
+    if args.fb_kp == "auto":
+        if args.fb_ki is not None:
+            raise InputError("--fb-ki: not with --fb-kp auto (which chooses both gains)")
+        return {"fb_gains": "auto"}
+    return {k: v for k, v in (("fb_kp", args.fb_kp), ("fb_ki", args.fb_ki)) if v is not None}
 
 
 def format_J(J: dict) -> str:
@@ -152,7 +160,7 @@ def _run(args) -> int:
                    noise=not args.no_noise, workers=args.workers, partition_specimen=args.partition,
                    training=args.training, structure_fmu=args.structure_fmu, plant=args.plant,
                    variant=args.variant, ff_variant=args.ff_variant, training_rms=args.training_rms,
-                   training_band=args.training_band, **_given(fb_kp=args.fb_kp, fb_ki=args.fb_ki), poly_tau=args.poly_tau, poly_spacing=args.poly_spacing, fastpath=args.fastpath)
+                   training_band=args.training_band, **_fb_options(args), poly_tau=args.poly_tau, poly_spacing=args.poly_spacing, fastpath=args.fastpath)
     J = s["J"]
     if J:
         print(format_J(J))

@@ -88,6 +88,32 @@ def validate(setup: HybridSetup) -> None:
         raise InputError(f"seed must be an integer >= 0, got {setup.seed!r}")
 
 
+#: (kp, ki) candidates of the PI correction for fb_gains "auto"
+FB_GRID = tuple((kp, ki) for kp in (0.5, 1.0, 1.5) for ki in (10.0, 20.0))
+
+
+def validation_record(record) -> str:
+    """The shipped record a selection runs on: another one than the evaluated ``record``."""
+    return "kobe" if str(record) == "elcentro" else "elcentro"
+
+
+def select_fb_gains(setup: HybridSetup, progress: bool = False) -> dict:
+    """kp, ki of `FB_GRID` with the lowest actuator J2 on a validation run (`validation_record`, same scale,
+    structure, rig, noise seed and feed-forward); the costs of all candidates."""
+    rec = validation_record(setup.record)
+    costs = {}
+    bar = Progress(len(FB_GRID), f"[hybrid] PI correction gains on {rec}", enabled=progress)
+    for i, (kp, ki) in enumerate(FB_GRID):
+        run = simulate(replace(setup, record=rec, fb_kp=kp, fb_ki=ki, fastpath="auto"))
+        costs[f"kp={kp:g},ki={ki:g}"] = run.J_actuator["J2"] if run.stable else float("inf")
+        bar.update(i + 1)
+    bar.close()
+    best = min(range(len(FB_GRID)), key=lambda i: list(costs.values())[i])
+    kp, ki = FB_GRID[best]
+    return {"kp": kp, "ki": ki, "validation_record": rec, "validation_J_actuator_J2": costs,
+            "rule": "lowest J2 of the actuator displacement on the validation record"}
+
+
 #: training_band "auto": BAND_MARGIN x the frequency holding BAND_POWER of the predicted target's power
 BAND_POWER, BAND_MARGIN = 0.9999, 1.25
 
@@ -170,7 +196,7 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                scheduler=None, out_dir="hybrid-out", progress=True, duration=None, integrator=None,
                noise=True, workers=None, feedforward=None, training="bln", plant="benchmark2020",
                variant="linear", ff_variant="linear-lags40", training_rms=None, training_band=None, poly_tau=None,
-               poly_spacing=None, **setup_options) -> dict:
+               poly_spacing=None, fb_gains=None, **setup_options) -> dict:
     """Run the nominal hybrid simulation and ``trials`` perturbed ones; write the report; return the summary.
 
     ``feedforward``: a fitted model or model file for ``lssvm``/``lssvm+fb`` (default: trained here on the
@@ -187,6 +213,9 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     ``poly_tau`` (s) / ``poly_spacing`` (samples) of ``poly`` (None: the `HybridSetup` defaults, 24 ms and 1), or
     "auto": the rig delay identified on the training excitation (`feedforward.identify_delay`) and nodes that span
     it (spacing = round(tau fs / order)).
+    ``fb_gains`` "auto" (``lssvm+fb``): kp and ki of the PI correction chosen from `FB_GRID` on a validation run,
+    the same loop under another shipped record (`validation_record`), by J2 of the actuator's displacement (never
+    the evaluated record); None: the `HybridSetup` values (``fb_kp``, ``fb_ki``).
     ``setup_options``: further `HybridSetup` fields. ``structure``: a case name, an M, K, C JSON file or
     ``"opensees:FILE.py"`` (an openseespy model file, `opensees_model`); ``integrator`` None: ``exact`` for
     matrices, ``newmark`` (OpenSees NewmarkExplicit) for an OpenSees model.
@@ -245,6 +274,12 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
             ff_path = str(out / "feedforward_model.npz")   # JSON + arrays in an npz (zip) container
             model.save(ff_path)
         setup = replace(setup, feedforward=ff_path)
+    fb_selection = None
+    if fb_gains == "auto" and controller == "lssvm+fb":
+        fb_selection = select_fb_gains(setup, progress)
+        setup = replace(setup, fb_kp=fb_selection["kp"], fb_ki=fb_selection["ki"])
+    elif fb_gains is not None and fb_gains != "auto":
+        raise InputError(f"fb_gains must be 'auto' or None, got {fb_gains!r}")
     out.mkdir(parents=True, exist_ok=True)
 
     log(f"[hybrid] nominal run: {_name(structure)}, {_name(record)} x {scale:g}, controller {_name(controller)}",
@@ -291,7 +326,9 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                   "training": training if ff_path and feedforward is None else None,
                   "training_rms_m": training_rms if ff_path and feedforward is None else None,
                   "training_band_hz": list(band) if ff_path and feedforward is None else None,
-                  "poly": poly if controller == "poly" else None},
+                  "poly": poly if controller == "poly" else None,
+                  "fb": ({"kp": setup.fb_kp, "ki": setup.fb_ki, "selection": fb_selection}
+                         if controller == "lssvm+fb" else None)},
         "timing": {"wall_s": round(run.wall_s, 3), "us_per_step": round(run.us_per_step, 2),
                    "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},
     }
