@@ -52,6 +52,10 @@ HYBRID_ROWS = (
     ("stopxdot10-lags160-bl + fb, training auto",
      {"controller": "lssvm+fb", "ff_variant": "stopxdot10-lags160-bl", **AUTO}),
     ("LS-SVM best (auto) + fb, training auto", {"controller": "lssvm+fb", "ff_variant": "auto", **AUTO}),
+    ("linear-lags160-bl + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "linear-lags160-bl", "fb_gains": "auto", **AUTO}),
+    ("stopxdot10-lags160-bl + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "stopxdot10-lags160-bl", "fb_gains": "auto", **AUTO}),
 )
 
 
@@ -118,6 +122,9 @@ def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hyste
         above = math.sqrt(max(j2 ** 2 - floor ** 2, 0.0)) if j2 is not None else None
         chosen = (s["setup"].get("feedforward_variant") or {}).get("chosen")
         tag = f"hybrid {plant}, {label}" + (f" -> {chosen}" if chosen and kw.get("ff_variant") == "auto" else "")
+        fb = s["setup"].get("fb") or {}
+        if kw.get("fb_gains") == "auto":
+            tag += f" -> kp {fb['kp']:g}, ki {fb['ki']:g}"
         rows += [[tag, "J2 above the noise floor (%)", "<= 1", _fmt(above), above is not None and above <= 1.0],
                  [tag, "J2 of the noise-free actuator (J_actuator) (%)", "<= 1", _fmt(Ja.get("J2")),
                   Ja.get("J2") is not None and Ja["J2"] <= 1.0],

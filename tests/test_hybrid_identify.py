@@ -7,7 +7,8 @@ import pytest
 
 from lsffc_cosim.cli.main import main
 from lsffc_cosim.errors import InputError
-from lsffc_cosim.hybrid.feedforward import delay_from_response, identify_delay, train_feedforward, training_signal
+from lsffc_cosim.hybrid.feedforward import (delay_from_response, identify_delay, phase_delay, train_feedforward,
+                                            training_signal)
 from lsffc_cosim.hybrid.scenario import HybridSetup, predicted_target, simulate
 
 FS = 4096.0
@@ -26,6 +27,26 @@ def test_delay_of_a_fractional_lag_is_between_the_samples():
     x = np.r_[np.zeros(12), u[:-12]]
     x = 0.5 * (x + np.r_[0.0, x[:-1]])
     assert delay_from_response(u, x, FS) == pytest.approx(12.5 / FS, abs=0.1 / FS)
+
+
+def test_phase_delay_of_a_pure_delay_and_of_a_first_order_lag():
+    import scipy.signal
+
+    u = training_signal("bln", 1e-3, (0.1, 20.0), 60.0, FS, seed=3)
+    t = np.arange(u.size) / FS
+    # a pure 37-sample delay: the same at every frequency, whatever the target
+    x = np.r_[np.zeros(37), u[:-37]]
+    for f0 in (1.0, 3.6, 12.0):
+        assert phase_delay(u, x, np.sin(2 * np.pi * f0 * t), FS, (0.1, 20.0)) == pytest.approx(37 / FS, rel=0.01)
+    # a first-order lag 1/(1 + s T): phase delay atan(2 pi f T) / (2 pi f) at the target's frequency
+    T = 0.01
+    b, a = scipy.signal.bilinear([1.0], [T, 1.0], FS)
+    x = scipy.signal.lfilter(b, a, u)
+    for f0 in (2.0, 8.0):
+        want = np.arctan(2 * np.pi * f0 * T) / (2 * np.pi * f0)
+        assert phase_delay(u, x, np.sin(2 * np.pi * f0 * t), FS, (0.1, 20.0)) == pytest.approx(want, rel=0.02)
+    with pytest.raises(InputError, match="outside the training band"):
+        phase_delay(u, x, np.sin(2 * np.pi * 100.0 * t), FS, (0.1, 20.0))
 
 
 def test_delay_needs_enough_samples():
@@ -92,8 +113,11 @@ def test_cli_poly_auto_records_the_identified_settings(tmp_path, monkeypatch, ca
     assert rc == 0
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     poly = s["setup"]["poly"]
-    assert 0.015 < poly["tau_s"] < 0.025 and poly["spacing"] == round(poly["tau_s"] * FS / 3)
-    assert "tau" in poly["rule"] and "spacing" in poly["rule"]
+    # the benchmark plant's phase delay at the first mode of case 1 (3.6 Hz) is 23.7 ms (its transfer function)
+    assert 0.020 < poly["tau_s"] < 0.026
+    costs = poly["validation_J_actuator_J2"]
+    assert poly["spacing"] == int(min(costs, key=costs.get))
+    assert "tau" in poly["rule"] and "kobe" in poly["rule"]["spacing"]
 
 
 def test_auto_training_level_covers_the_predicted_target():

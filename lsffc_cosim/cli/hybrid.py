@@ -56,12 +56,12 @@ def register(subparsers) -> None:
                    help="upper edge of the training excitation in Hz (default 20); auto: 1.25 x the frequency below "
                         "which 99.99 %% of the predicted target's power lies")
     p.add_argument("--poly-tau", type=_auto_or(1e-3, float), default=None, metavar="MS|auto",
-                   help="delay compensated by poly in ms (default 24, the benchmark plant's); auto: the rig delay "
-                        "identified on the training excitation (cross-correlation peak)")
+                   help="delay compensated by poly in ms (default 24, the benchmark plant's); auto: the rig's phase "
+                        "delay on the training excitation, weighted by the predicted target's spectrum")
     p.add_argument("--poly-spacing", type=_auto_or(1, int), default=None, metavar="N|auto",
-                   help="samples between the nodes of poly's polynomial (default 1: consecutive samples); auto: "
-                        "nodes that span the delay, round(tau fs / 3); wider nodes keep the A/D quantum of the target "
-                        "out of the command")
+                   help="samples between the nodes of poly's polynomial (default 1: consecutive samples); wider nodes "
+                        "keep the A/D quantum of the target out of the command but move the polynomial's largest gain "
+                        "to fs/(2 N); auto: the best of 1, 2, 4, ..., 32 on a validation run under another record")
     p.add_argument("--fb-kp", type=_auto_or(1.0, float), default=None, metavar="KP|auto",
                    help="proportional gain of lssvm+fb's PI correction on x_t - x_m (default 0.5); auto: kp and ki "
                         "chosen together from a small grid on a validation run under another shipped record (kobe "

@@ -112,32 +112,56 @@ DELAY_MAX = 0.1
 
 def identify_delay(excitation: str = "bln", rms: float = TRAINING_RMS, band=TRAINING_BAND, duration: float = 60.0,
                    fs: float = 4096.0, seed: int = 1, params="benchmark2020", variant: str = "linear",
-                   plant=None, cache: bool = True, progress: bool = False) -> float:
+                   plant=None, cache: bool = True, progress: bool = False, target=None) -> float:
     """The rig's delay (s) from command to measured displacement, identified on a training run (the excitation of
-    `train_feedforward`, the same seeds; never the test record): the lag that maximises the cross-correlation of
-    x_m with the command, as the benchmark's J1 defines it, searched up to `DELAY_MAX`, refined to a fraction of a
-    sample by the parabola through the peak and its neighbours."""
+    `train_feedforward`, the same seeds; never the test record). With ``target`` (a predicted target signal at
+    ``fs``): its power-weighted phase delay of the rig's frequency response over the training band
+    (`phase_delay`), the delay where the test needs it (a plant whose delay falls with frequency, as the
+    benchmark's 25 ms at 1 Hz and 19 ms at 10 Hz, is judged at the target's frequencies); without: the lag of the
+    command/measurement cross-correlation peak (`delay_from_response`, the benchmark's J1)."""
     from ..progress import log
 
-    key = {"what": "delay", "excitation": excitation, "rms": rms, "band": list(band), "duration": duration,
-           "fs": fs, "seed": seed, "actuator": _actuator_key(params), "variant": variant, "version": 1,
-           "code": source_digest("lsffc_cosim/hybrid", "lsffc_cosim/plant", "lsffc_cosim/cosim", "fmu")}
+    key = {"what": "delay-response", "excitation": excitation, "rms": rms, "band": list(band),
+           "duration": duration, "fs": fs, "seed": seed, "actuator": _actuator_key(params), "variant": variant,
+           "version": 1, "code": source_digest("lsffc_cosim/hybrid", "lsffc_cosim/plant", "lsffc_cosim/cosim", "fmu")}
     digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
-    path = cache_dir() / "hybrid" / f"delay-{digest}.json"
+    path = cache_dir() / "hybrid" / f"rig-response-{digest}.npy"
+    u = training_signal(excitation, rms, band, duration, fs, seed)
+    x = None
     if cache and plant is None and path.is_file():
         try:
-            return float(json.loads(path.read_text())["delay_s"])
-        except (ValueError, OSError, KeyError, TypeError):
-            pass
-    u = training_signal(excitation, rms, band, duration, fs, seed)
-    log(f"[hybrid] identifying the rig delay: {excitation} {band[0]:g}-{band[1]:g} Hz, {duration:g} s", progress)
-    x = rig_response(u, fs, seed=seed + 1000, plant=plant, params=params, variant=variant)
-    delay = delay_from_response(u, x, fs)
-    if cache and plant is None:
-        from ..atomic import write_json
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_json(path, {"delay_s": delay, "key": key})
-    return delay
+            x = np.load(path, allow_pickle=False)
+        except (ValueError, OSError):
+            x = None
+    if x is None or x.shape != u.shape:
+        log(f"[hybrid] identifying the rig delay: {excitation} {band[0]:g}-{band[1]:g} Hz, {duration:g} s", progress)
+        x = rig_response(u, fs, seed=seed + 1000, plant=plant, params=params, variant=variant)
+        if cache and plant is None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            from ..atomic import replacing
+            with replacing(path) as tmp, open(tmp, "wb") as fh:
+                np.save(fh, x, allow_pickle=False)
+    if target is None:
+        return delay_from_response(u, x, fs)
+    return phase_delay(u, x, np.asarray(target, float), fs, band)
+
+
+def phase_delay(u: np.ndarray, x: np.ndarray, target: np.ndarray, fs: float, band) -> float:
+    """Phase delay -angle(H(f)) / (2 pi f) of the response ``x`` to ``u`` (Welch estimate H = S_ux / S_uu,
+    4-second segments), averaged over the band with the power spectrum of ``target`` as weights."""
+    import scipy.signal
+
+    nper = int(min(4 * fs, u.size // 4))
+    f, s_uu = scipy.signal.welch(u, fs, nperseg=nper)
+    _, s_ux = scipy.signal.csd(u, x, fs, nperseg=nper)
+    _, p_t = scipy.signal.welch(target - np.mean(target), fs, nperseg=int(min(nper, target.size)))
+    p_t = np.interp(f, np.fft.rfftfreq(int(min(nper, target.size)), 1 / fs), p_t)
+    k = (f >= band[0]) & (f <= band[1]) & (f > 0)
+    if not k.any() or not np.sum(p_t[k]) > 0.5 * np.sum(p_t):
+        raise InputError("delay identification: the target has most of its power outside the training band "
+                         f"{band[0]:g}-{band[1]:g} Hz (widen the band)")
+    phase = np.unwrap(np.angle(s_ux[k] / s_uu[k]))
+    return float(np.sum(p_t[k] * (-phase / (2 * np.pi * f[k]))) / np.sum(p_t[k]))
 
 
 def delay_from_response(u: np.ndarray, x: np.ndarray, fs: float, max_delay: float = DELAY_MAX) -> float:

@@ -150,6 +150,10 @@ def _training_level(setup, rms, band, kind="bln") -> tuple[float, tuple[float, f
     return float(rms), (lo, float(hi))
 
 
+#: node spacings (samples) poly_spacing "auto" chooses from on the validation record
+POLY_SPACINGS = (1, 2, 4, 8, 16, 32)
+
+
 def _poly_settings(setup, tau, spacing, training, training_rms, band, plant, variant, progress) -> dict:
     """tau (s) and node spacing (samples) of the ``poly`` controller, each given, default or "auto" (identified)."""
     rule = {}
@@ -157,20 +161,37 @@ def _poly_settings(setup, tau, spacing, training, training_rms, band, plant, var
         tau = setup.poly_tau
     elif tau == "auto":
         from .feedforward import identify_delay
+        from .scenario import predicted_target
         tau = identify_delay(training, training_rms, band, fs=setup.fs, params=plant, variant=variant,
-                             progress=progress)
-        rule["tau"] = (f"rig delay identified on the training excitation ({training}, rms {training_rms:g} m, "
-                       f"{band[0]:g}-{band[1]:g} Hz): peak of the command/measurement cross-correlation")
+                             progress=progress, target=predicted_target(setup))
+        rule["tau"] = (f"phase delay of the rig on the training excitation ({training}, rms {training_rms:g} m, "
+                       f"{band[0]:g}-{band[1]:g} Hz), weighted by the predicted target's power spectrum")
     if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0 <= tau < 1:
         raise InputError(f"poly_tau must be 'auto' or a delay in seconds in [0, 1), got {tau!r}")
+    costs = None
     if spacing is None:
         spacing = setup.poly_spacing
     elif spacing == "auto":
-        spacing = max(1, int(round(tau * setup.fs / setup.poly_order)))
-        rule["spacing"] = "nodes span the delay: round(tau fs / order) samples apart"
+        # a wider spacing keeps the A/D quantum out of the command but puts the polynomial's largest gain at
+        # fs / (2 spacing), which must miss the rig's resonances: measured, on a run under another record
+        rec = validation_record(setup.record)
+        costs = {}
+        bar = Progress(len(POLY_SPACINGS), f"[hybrid] poly node spacing on {rec}", enabled=progress)
+        for i, m in enumerate(POLY_SPACINGS):
+            run = simulate(replace(setup, controller="poly", record=rec, poly_tau=float(tau), poly_spacing=m,
+                                   fastpath="auto"))
+            costs[str(m)] = run.J_actuator["J2"] if run.stable else float("inf")
+            bar.update(i + 1)
+        bar.close()
+        spacing = int(min(costs, key=costs.get))
+        rule["spacing"] = (f"lowest J2 of the actuator displacement on the validation record {rec} among "
+                           f"{', '.join(map(str, POLY_SPACINGS))} samples")
     if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
         raise InputError(f"poly_spacing must be 'auto' or an integer >= 1 (samples), got {spacing!r}")
-    return {"tau_s": float(tau), "spacing": int(spacing), "order": setup.poly_order, "rule": rule}
+    out = {"tau_s": float(tau), "spacing": int(spacing), "order": setup.poly_order, "rule": rule}
+    if costs is not None:
+        out["validation_J_actuator_J2"] = costs
+    return out
 
 
 #: a window whose lead-in (|ag| below this fraction of the record's peak) is longer than LEAD_IN_MAX of it
@@ -211,8 +232,8 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     `BAND_MARGIN` x the frequency below which `BAND_POWER` of the predicted target's power lies (a fit weighs the
     band by the excitation's spectrum; flat noise to 20 Hz spends the model on content the test does not have).
     ``poly_tau`` (s) / ``poly_spacing`` (samples) of ``poly`` (None: the `HybridSetup` defaults, 24 ms and 1), or
-    "auto": the rig delay identified on the training excitation (`feedforward.identify_delay`) and nodes that span
-    it (spacing = round(tau fs / order)).
+    "auto": the rig delay identified on the training excitation (`feedforward.identify_delay`, weighted by the
+    predicted target's spectrum) and the spacing of `POLY_SPACINGS` best on a validation run under another record.
     ``fb_gains`` "auto" (``lssvm+fb``): kp and ki of the PI correction chosen from `FB_GRID` on a validation run,
     the same loop under another shipped record (`validation_record`), by J2 of the actuator's displacement (never
     the evaluated record); None: the `HybridSetup` values (``fb_kp``, ``fb_ki``).
@@ -240,6 +261,8 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                         **setup_options)
     validate(setup)
     training_rms, band = _training_level(setup, training_rms, training_band, training)
+    if controller != "poly":   # the settings are unused: nothing to identify
+        poly_tau, poly_spacing = (None if v == "auto" else v for v in (poly_tau, poly_spacing))
     poly = _poly_settings(setup, poly_tau, poly_spacing, training, training_rms, band, plant, variant, progress)
     setup = replace(setup, poly_tau=poly["tau_s"], poly_spacing=poly["spacing"])
     warnings = record_warnings(setup)
