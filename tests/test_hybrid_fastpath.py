@@ -49,7 +49,7 @@ def test_fast_path_is_bit_identical(controller, model):
 
 def test_fast_path_is_bit_identical_with_spaced_poly_nodes():
     # the compiled poly_extrap is the slave's FIR (zeros between the nodes), so any spacing runs compiled
-    a, b = both(controller="poly", duration=8.0, poly_tau=0.015, poly_spacing=20)
+    a, b = both(controller="poly", duration=8.0, poly_tau=0.024, poly_spacing=2)
     assert_identical(a, b)
     assert a.stable and np.ptp(a.signals["x_m"]) > 1e-3
 
