@@ -56,6 +56,9 @@ HYBRID_ROWS = (
      {"controller": "lssvm+fb", "ff_variant": "linear-lags160-bl", "fb_gains": "auto", **AUTO}),
     ("stopxdot10-lags160-bl + fb gains auto, training auto",
      {"controller": "lssvm+fb", "ff_variant": "stopxdot10-lags160-bl", "fb_gains": "auto", **AUTO}),
+    ("LS-SVM best in the loop (auto-loop), training auto", {"controller": "lssvm", "ff_variant": "auto-loop", **AUTO}),
+    ("LS-SVM best in the loop (auto-loop) + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "auto-loop", "fb_gains": "auto", **AUTO}),
 )
 
 
@@ -109,11 +112,13 @@ def experimental(out: Path, quick: bool) -> list[list]:
     ]
 
 
-def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hysteretic") -> list[list]:
+def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hysteretic", only=None) -> list[list]:
     from lsffc_cosim.hybrid.run import run_hybrid
 
     rows = []
     for i, (label, kw) in enumerate(HYBRID_ROWS):
+        if only is not None and i not in only:
+            continue
         s = run_hybrid(structure="case1", record="elcentro", scale=0.4, out_dir=out / f"hybrid-{plant}-{i:02d}",
                        progress=False, duration=10.0 if quick else None, plant=plant, variant=variant, **kw)
         J, Ja = s.get("J") or {}, s.get("J_actuator") or {}
@@ -121,7 +126,7 @@ def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hyste
         j2 = J.get("J2")
         above = math.sqrt(max(j2 ** 2 - floor ** 2, 0.0)) if j2 is not None else None
         chosen = (s["setup"].get("feedforward_variant") or {}).get("chosen")
-        tag = f"hybrid {plant}, {label}" + (f" -> {chosen}" if chosen and kw.get("ff_variant") == "auto" else "")
+        tag = f"hybrid {plant}, {label}" + (f" -> {chosen}" if chosen and str(kw.get("ff_variant")).startswith("auto") else "")
         fb = s["setup"].get("fb") or {}
         if kw.get("fb_gains") == "auto":
             tag += f" -> kp {fb['kp']:g}, ki {fb['ki']:g}"
@@ -140,6 +145,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="keep every study's folder here (default: a temporary folder)")
     ap.add_argument("--quick", action="store_true", help="the studies' quick configurations (not the targets)")
     ap.add_argument("--only", default="numerical,experimental,hybrid")
+    ap.add_argument("--hybrid-rows", default=None, metavar="I,J,...",
+                    help="only these rows of HYBRID_ROWS (0-based; default all)")
     ap.add_argument("--hybrid-plant", default="lab25kn:hysteretic", metavar="SET:VARIANT",
                     help="actuator of the hybrid part (default lab25kn:hysteretic; benchmark2020:linear for the "
                          "benchmark's own transfer system, to compare)")
@@ -152,8 +159,9 @@ def main(argv=None) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
     hp, _, hv = args.hybrid_plant.partition(":")
+    only = None if args.hybrid_rows is None else {int(i) for i in args.hybrid_rows.split(",")}
     parts = {"numerical": numerical, "experimental": experimental,
-             "hybrid": lambda o, q: hybrid(o, q, hp, hv or "linear")}
+             "hybrid": lambda o, q: hybrid(o, q, hp, hv or "linear", only)}
     rows = []
     t0 = time.perf_counter()
     for name in args.only.split(","):

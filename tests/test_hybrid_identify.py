@@ -182,3 +182,22 @@ def test_cli_fb_ki_with_fb_kp_auto_is_refused(tmp_path, capsys):
     rc = main(["hybrid", "--controller", "lssvm+fb", "--fb-kp", "auto", "--fb-ki", "5", "--out", str(tmp_path / "o"),
                "--quiet"])
     assert rc == 2 and "--fb-ki" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_auto_loop_keeps_the_variant_with_the_lowest_validation_loop_cost(tmp_path, monkeypatch):
+    import lsffc_cosim.hybrid.feedforward as ff
+    from lsffc_cosim.hybrid.run import run_hybrid
+
+    monkeypatch.setenv("LSFFC_COSIM_CACHE", str(tmp_path / "cache"))
+    cheap = {"tune": False, "gamma": 1e5}
+    monkeypatch.setattr(ff, "FF_VARIANTS", {"a": {"model": {**cheap, "lags": 5}, "train": {"duration": 15.0}},
+                                            "b": {"model": {**cheap, "lags": 40}, "train": {"duration": 15.0}}})
+    s = run_hybrid(controller="lssvm", ff_variant="auto-loop", duration=6.0, out_dir=tmp_path / "o", progress=False)
+    sel = s["setup"]["feedforward_variant"]
+    costs = sel["validation_J_actuator_J2"]
+    assert set(costs) == {"a", "b"} and sel["chosen"] == min(costs, key=costs.get)
+    model = ff.train_feedforward(model_params={**ff.DEFAULT_MODEL, **ff.FF_VARIANTS[sel["chosen"]]["model"]},
+                                 duration=15.0)
+    again = simulate(HybridSetup(controller="lssvm", record="kobe", duration=6.0, feedforward=model))
+    assert again.J_actuator["J2"] == pytest.approx(costs[sel["chosen"]], rel=1e-12)

@@ -81,10 +81,11 @@ def register(subparsers) -> None:
 
     add_plant_options(p, "benchmark2020", "linear", "actuator in place of the benchmark's transfer system "
                       "(inner loop on, x_ref in m from the controller)")
-    p.add_argument("--ff-variant", default=FF_DEFAULT, choices=[*FF_VARIANTS, "auto"],
-                   metavar="|".join([*FF_VARIANTS, "auto"]),
+    p.add_argument("--ff-variant", default=FF_DEFAULT, choices=[*FF_VARIANTS, "auto", "auto-loop"],
+                   metavar="|".join([*FF_VARIANTS, "auto", "auto-loop"]),
                    help=f"LS-SVM feed-forward variant of lssvm/lssvm+fb (default {FF_DEFAULT}; auto: fit all and keep "
-                        "the lowest command error on a validation run of the rig, never the test record)")
+                        "the lowest command error on a validation run of the rig; auto-loop: the lowest actuator J2 "
+                        "of the hybrid loop under another shipped record; never the test record)")
     add_output_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_run)

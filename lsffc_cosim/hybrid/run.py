@@ -88,6 +88,22 @@ def validate(setup: HybridSetup) -> None:
         raise InputError(f"seed must be an integer >= 0, got {setup.seed!r}")
 
 
+def _select_in_loop(setup: HybridSetup, progress: bool, **train_kwargs):
+    """(model, name, {name: J2 of the actuator}) of the `FF_VARIANTS` entry whose closed hybrid loop under the
+    validation record (`validation_record`; same structure, rig, controller and noise seed) tracks best."""
+    from .feedforward import FF_VARIANTS, select_feedforward
+
+    rec = validation_record(setup.record)
+    models, costs = {}, {}
+    for name in FF_VARIANTS:
+        log(f"[hybrid] feed-forward variant {name}, validation run on {rec}", progress)
+        models[name] = select_feedforward(name, progress=progress, **train_kwargs)[0]
+        run = simulate(replace(setup, record=rec, feedforward=models[name], fastpath="auto"))
+        costs[name] = run.J_actuator["J2"] if run.stable else float("inf")
+    best = min(costs, key=costs.get)
+    return models[best], best, costs
+
+
 #: (kp, ki) candidates of the PI correction for fb_gains "auto"
 FB_GRID = tuple((kp, ki) for kp in (0.5, 1.0, 1.5) for ki in (10.0, 20.0))
 
@@ -223,7 +239,9 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     ``feedforward``: a fitted model or model file for ``lssvm``/``lssvm+fb`` (default: trained here on the
     nominal rig's response to ``training`` = "bln" (band-limited noise 0.1-20 Hz) or "chirp" (0.1-20 Hz), cached).
     ``plant``/``variant``: the actuator in place of the benchmark's transfer system (parameter set, model
-    variant); ``ff_variant``: the LS-SVM variant (`feedforward.FF_VARIANTS`, or "auto": the lowest training CV cost).
+    variant); ``ff_variant``: the LS-SVM variant (`feedforward.FF_VARIANTS`, or "auto": the lowest command error on
+    a validation run of the rig, `feedforward.select_feedforward`; "auto-loop": the lowest actuator J2 of the closed
+    loop under the validation record, `validation_record`).
     ``training_rms``: rms (m) of the training excitation (None: `feedforward.TRAINING_RMS`), or "auto": the level
     whose peak is the peak of the target predicted from the models before the run (`scenario.predicted_target`), so
     the rig is trained where the test will drive it (a 3 mm, 0.1-20 Hz noise asks 0.22 m/s rms, the no-load speed
@@ -269,8 +287,9 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
     for w in warnings:
         log(f"[hybrid] warning: {w}", True)
     from .feedforward import FF_VARIANTS
-    if ff_variant != "auto" and ff_variant not in FF_VARIANTS:
-        raise InputError(f"--ff-variant must be 'auto' or one of {', '.join(FF_VARIANTS)}, got {ff_variant!r}")
+    if ff_variant not in ("auto", "auto-loop") and ff_variant not in FF_VARIANTS:
+        raise InputError(f"--ff-variant must be 'auto', 'auto-loop' or one of {', '.join(FF_VARIANTS)}, "
+                         f"got {ff_variant!r}")
     from .rig import plant_fmu
     plant_fmu(plant, variant)  # builds (cached) or refuses the set/variant before any training
     from .feedforward import EXCITATIONS
@@ -285,11 +304,18 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
         if feedforward is not None:
             model = feedforward
         else:
-            model, chosen, costs = select_feedforward(ff_variant, progress=progress, excitation=training,
-                                                      params=plant, variant=variant, rms=training_rms,
-                                                      band=band)
-            ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_rel_error": costs,
-                            "rule": "lowest RMS command error on a validation run of the rig, raw measured x"}
+            if ff_variant == "auto-loop":
+                model, chosen, costs = _select_in_loop(setup, progress, excitation=training, params=plant,
+                                                       variant=variant, rms=training_rms, band=band)
+                ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_J_actuator_J2": costs,
+                                "rule": f"lowest J2 of the actuator displacement in the loop under the validation "
+                                        f"record {validation_record(setup.record)}"}
+            else:
+                model, chosen, costs = select_feedforward(ff_variant, progress=progress, excitation=training,
+                                                          params=plant, variant=variant, rms=training_rms,
+                                                          band=band)
+                ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_rel_error": costs,
+                                "rule": "lowest RMS command error on a validation run of the rig, raw measured x"}
         if isinstance(model, (str, Path)):
             ff_path = str(model)
         else:
