@@ -7,8 +7,8 @@ import pytest
 
 from lsffc_cosim.cli.main import main
 from lsffc_cosim.errors import InputError
-from lsffc_cosim.hybrid.feedforward import (delay_from_response, identify_delay, phase_delay, train_feedforward,
-                                            training_signal)
+from lsffc_cosim.hybrid.feedforward import (HF_NOISE_STD, delay_from_response, identify_delay, phase_delay,
+                                            train_feedforward, training_signal)
 from lsffc_cosim.hybrid.scenario import HybridSetup, predicted_target, simulate
 
 FS = 4096.0
@@ -76,7 +76,7 @@ def test_hf_noise_bounds_the_feed_forward_gain_above_the_band():
     # the same fit with out-of-band noise on the regressor: less gain on content above the band, same in it
     kw = dict(duration=15.0, model_params={"tune": False, "gamma": 1e5}, cache=False)
     plain = train_feedforward(**kw)
-    reg = train_feedforward(hf_noise_std=2e-5, **kw)
+    reg = train_feedforward(hf_noise_std=HF_NOISE_STD, **kw)
     t = np.arange(8192) / FS
     hf = 1e-5 * np.sin(2 * np.pi * 300 * t)
     lf = 1e-3 * np.sin(2 * np.pi * 2 * t)
@@ -108,14 +108,14 @@ def test_run_hybrid_rejects_a_bad_training_rms(tmp_path):
 @pytest.mark.slow
 def test_cli_poly_auto_records_the_identified_settings(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("LSFFC_COSIM_CACHE", str(tmp_path / "cache"))
-    rc = main(["hybrid", "--controller", "poly", "--poly-tau", "auto", "--poly-spacing", "auto", "--duration", "6",
+    rc = main(["hybrid", "--controller", "poly", "--poly-tau", "auto", "--poly-spacing", "auto", "--duration", "15",
                "--training-rms", "auto", "--out", str(tmp_path / "o"), "--quiet"])
     assert rc == 0
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     poly = s["setup"]["poly"]
     # the benchmark plant's phase delay at the first mode of case 1 (3.6 Hz) is 23.7 ms (its transfer function)
     assert 0.020 < poly["tau_s"] < 0.026
-    costs = poly["validation_J_actuator_J2"]
+    costs = {k: v for k, v in poly["validation_J_actuator_J2"].items() if v is not None}   # null: diverged
     assert poly["spacing"] == int(min(costs, key=costs.get))
     assert "tau" in poly["rule"] and "kobe" in poly["rule"]["spacing"]
 
