@@ -1,4 +1,4 @@
-"""C forms of native slaves: what the compiled loop needs to run a Python slave's arithmetic in C, bit for bit.
+"""C forms of Python slaves: what the compiled loop needs to run a Python slave's arithmetic in C, bit for bit.
 
 A slave class with a C form sets ``c_kind`` (a kind of ``fmu/fastpath/native_ops.c``) and implements
 ``c_form(n) -> CForm`` (called after ``setup``, ``n`` = steps of the run) and optionally ``c_form_check(step) ->
@@ -78,8 +78,9 @@ def dgemv_address() -> int | None:
                 continue
             for name in ("scipy_cblas_dgemv64_", "cblas_dgemv64_", "cblas_dgemv"):
                 fn = getattr(lib, name, None)
-                if fn is not None and _same_bits(DgemvF(ctypes.cast(fn, ctypes.c_void_p).value), name):
-                    found = ctypes.cast(fn, ctypes.c_void_p).value
+                ptr = None if fn is None else ctypes.cast(fn, ctypes.c_void_p).value
+                if ptr is not None and _same_bits(DgemvF(ptr), name):
+                    found = ptr
                     break
             if found:
                 break

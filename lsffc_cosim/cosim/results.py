@@ -14,6 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..csvtable import read_csv
 from ..errors import InputError
 
 
@@ -57,7 +58,7 @@ class CSVWriter:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._fd = None
+        self._fd: int | None = None  # open between begin() and close()
         self._size = 0
         self.rows = 0
 
@@ -69,13 +70,16 @@ class CSVWriter:
         self._append(buf.getvalue().encode())
 
     def _append(self, data: bytes) -> None:
+        fd = self._fd
+        if fd is None:
+            raise RuntimeError(f"CSVWriter({self.path}): write before begin() or after close()")
         done = 0
         try:
             while done < len(data):
-                done += os.write(self._fd, data[done:])
+                done += os.write(fd, data[done:])
         except BaseException:
-            os.ftruncate(self._fd, self._size)
-            os.lseek(self._fd, self._size, os.SEEK_SET)
+            os.ftruncate(fd, self._size)
+            os.lseek(fd, self._size, os.SEEK_SET)
             raise
         self._size += len(data)
 
@@ -94,12 +98,8 @@ class CSVWriter:
 
 def read_results_csv(path: str | Path) -> Results:
     """Read a results CSV written by `CSVWriter` back into `Results`."""
-    path = Path(path)
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh), None)
-    if not header or header[0] != "time":
-        raise InputError(f"{path}: not a results file (first column must be 'time')")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.size == 0:
-        data = np.zeros((0, len(header)))
-    return Results(data[:, 0].copy(), header[1:], data[:, 1:].copy())
+    table = read_csv(path, what="results file", strict=True)
+    if table.names[0] != "time":
+        raise InputError(f"{table.path}: not a results file (first column must be 'time')")
+    data = table.numbers(finite=False)  # a diverged run's last rows may hold inf/NaN
+    return Results(data[:, 0].copy(), table.names[1:], data[:, 1:].copy())

@@ -4,7 +4,7 @@
 connectors, inline parameter bindings, connections, default experiment) and ``resources/*.fmu``. What SSP 1.0 has no
 element for (communication step, algorithm, input signals and files, recorded variables, master options) goes into
 one ``ssc:Annotation`` of type ``org.lsffc-cosim.scenario`` (JSON), with input files copied to
-``resources/inputs/``. A native slave (``slave = "pidf"``) becomes a component of type
+``resources/inputs/``. A Python slave (``slave = "pidf"``) becomes a component of type
 ``application/x-lsffc-cosim-slave`` with source ``lsffc-cosim:pidf`` (a model file it reads is copied to
 ``resources/files/``): the SSP then needs lsffc-cosim to run (the export warns); a scenario made of FMUs only
 loads in other SSP tools (tested with libcosim).
@@ -64,11 +64,11 @@ def export_ssp(scn: Any, out: str | Path, warn=None) -> Path:
     doc = scn.document()
     files: dict[str, Path] = {}
     comp_xml = []
-    natives = []
+    python_slaves = []
     for name, c in scn.components.items():
         s = slaves[name]
         if c.kind == "slave":
-            natives.append(name)
+            python_slaves.append(name)
             source, typ = f"lsffc-cosim:{c.source}", SLAVE_TYPE
         else:
             fmu = scn.fmu_path(c)
@@ -85,7 +85,7 @@ def export_ssp(scn: Any, out: str | Path, warn=None) -> Path:
                              f'<ssc:{_ssc_type(types.get(v, "Real"))}/></ssd:Connector>')
         values = dict(c.parameters)
         if c.kind == "slave":
-            # files a native slave reads (a model file) travel in the package, referenced relative to it
+            # files a Python slave reads (a model file) travel in the package, referenced relative to it
             for p, v in values.items():
                 if is_path_param(p) and isinstance(v, str) and Path(v).is_file():
                     arc = f"resources/files/{name}-{Path(v).name}"
@@ -151,8 +151,8 @@ def export_ssp(scn: Any, out: str | Path, warn=None) -> Path:
             z.write(src, arc)
     for s in slaves.values():
         s.close()
-    if natives:
-        warn(f"{out.name}: components {', '.join(natives)} are lsffc-cosim native slaves; other SSP tools need "
+    if python_slaves:
+        warn(f"{out.name}: components {', '.join(python_slaves)} are lsffc-cosim Python slaves; other SSP tools need "
              "FMUs in their place")
     return out
 
@@ -308,12 +308,13 @@ def import_ssp(path: str | Path) -> tuple[dict, Path]:
         params = {}
         for pb in comp.iter(f"{{{NS['ssd']}}}ParameterBinding"):
             psets = list(pb.iter(f"{{{NS['ssv']}}}ParameterSet"))
-            if pb.get("source"):
-                ssv = _inside(root_dir, pb.get("source"), f"{where}: parameter file")
+            ssv_source = pb.get("source")
+            if ssv_source:
+                ssv = _inside(root_dir, ssv_source, f"{where}: parameter file")
                 try:
                     psets += list(ET.parse(ssv).getroot().iter(f"{{{NS['ssv']}}}ParameterSet"))
                 except ET.ParseError as exc:
-                    raise InputError(f"{where}: parameter file {pb.get('source')!r} is not valid XML: {exc}") \
+                    raise InputError(f"{where}: parameter file {ssv_source!r} is not valid XML: {exc}") \
                         from None
             prefix = pb.get("prefix", "")
             for ps in psets:
@@ -324,6 +325,7 @@ def import_ssp(path: str | Path) -> tuple[dict, Path]:
                     if prefix and pname.startswith(prefix):
                         pname = pname[len(prefix):]
                     params[pname] = _typed(p, f"{where}, parameter {pname!r}")
+        d: dict[str, Any]
         if typ == SLAVE_TYPE or src.startswith("lsffc-cosim:"):
             d = {"slave": src.split(":", 1)[1]}
         else:
@@ -341,11 +343,12 @@ def import_ssp(path: str | Path) -> tuple[dict, Path]:
         conns.append({"from": f"{ends[0]}.{ends[1]}", "to": f"{ends[2]}.{ends[3]}"})
     sim = dict(note.get("simulation", {}))
     de = root.find("ssd:DefaultExperiment", NS)
-    if "stop" not in sim and de is not None and de.get("stopTime"):
+    stop_time = de.get("stopTime") if de is not None else None
+    if "stop" not in sim and stop_time:
         try:
-            sim["stop"] = float(de.get("stopTime"))
+            sim["stop"] = float(stop_time)
         except ValueError:
-            raise InputError(f"{path}: ssd:DefaultExperiment stopTime={de.get('stopTime')!r} is not a number") \
+            raise InputError(f"{path}: ssd:DefaultExperiment stopTime={stop_time!r} is not a number") \
                 from None
     if "step" not in sim:
         # SSP 1.0 has no step-size element: without our annotation take the FMUs' default experiment step
