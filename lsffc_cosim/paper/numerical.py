@@ -7,7 +7,14 @@ Data path (every arrow goes through the co-simulation master and the plant FMU, 
    linearisation `linear_state_space`); then x_ref -> PIDF -> plant FMU           -> applied displacement x_pid
 3. LS-SVM inverse models 1-3 (Table 2) fitted on (x_ref, V) of their training sets; then
    x_ref -> feed-forward controller (model) -> plant FMU                        -> applied displacement x_ff
+3b. the best variant and the paper's with the plant's P loop closed around the feed-forward, u = u_ff + kp (x_ref - x)
+3c. on the closed inner loop: training references r = x_ref -> P loop (u = kp (r - x)) -> plant FMU -> x_cl; the
+   variants of `CLOSEDLOOP_VARIANTS` fitted on (x_cl, r); then r = model(x_ref) -> the same closed loop -> x; and
+   the P loop alone (r = x_ref)
 4. normalized error (Eq. 7) of x_pid and x_ff against x_ref, maximum over the steady state, means per model.
+
+A feed-forward command depends on x_ref only: it is computed in one batch (`Runner`) and played into the plant FMU
+through the master (compiled fast path). Fits and runs are work units on ``jobs`` worker processes.
 
 LS-SVM variants (each model is fitted once per variant; the best one fills the main column, chosen on training
 data only: the lowest out-of-sample voltage error estimated by each variant's own hyper-parameter search,
@@ -27,18 +34,24 @@ for RBF); see `VARIANTS`.
 Summary schema (``summary.json``)::
 
     {"rows": [{"model": 1, "test": 2, "pid_max_steady_ne_pct": .., "lssvm_max_steady_ne_pct": ..,
-               "lssvm_<variant>_max_steady_ne_pct": .., "paper_lssvm_max_steady_ne_pct": ..}, ...],
+               "lssvm_<variant>_max_steady_ne_pct": .., "paper_lssvm_max_steady_ne_pct": ..,
+               "lssvm_<variant>_ploop_max_steady_ne_pct": .., "lssvm_ploop_max_steady_ne_pct": ..,
+               "lssvm_<variant>_closedloop_max_steady_ne_pct": .., "lssvm_closedloop_max_steady_ne_pct": ..,
+               "ploop_only_max_steady_ne_pct": ..}, ...],
      "means": {"1": {same keys, mean over the model's tests}, ...},
      "untrained": [{"model": .., "excitation": .., same keys}, ...],
      "variants": {name: {"description": .., "kwargs": .., "fit_s": .., "models": {m: {"tuning": ..}}}},
      "best_variant": name, "best_variant_selection": {"rule": .., "criterion_v2": {variant: ..}},
      "out_of_training_range": [...], "timings": {...},
      "pidf": {"parameters": .., "cost": .., "method": ..},
+     "ploop": {"kp": .., "variants": [..]}, "closedloop": {"kp": .., "variants": [..], "best_variant": ..,
+                                                          "best_variant_selection": .., "fits": ..},
      "config": {...}, "targets": {...}, "elapsed_s": ..}
 """
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -90,6 +103,19 @@ LINEAR_FEEDFORWARD = "linear-lags5"
 PAPER_VARIANT = "paper"
 #: "auto": the variant with the lowest training-data criterion (see `select_best_variant`); or a variant name
 BEST_VARIANT = "auto"
+#: Variants also fitted as inverses of the plant with its P loop closed (x -> the loop's reference r; applied
+#: r = f(x_des)); the best of them is chosen on training data only, as for the open-loop variants. The linear
+#: ones: the closed loop's inverse is close to r = x + xdot / K_v (velocity constant K_v = kp x valve gain) plus
+#: the hysteresis the stop operators carry; an RBF (`paper`) fit costs about 20x theirs and with its runs about a
+#: third of the study (measured once on lab25kn-paper hysteretic: `paper` on the closed loop 0.10-1.45 %, linear-lags5
+#: 0.05-0.41 %; add it with ``closedloop_variants``)
+CLOSEDLOOP_VARIANTS = ("linear-lags5", "linear-fig4-lags5")
+CLOSEDLOOP_DESCRIPTION = (
+    "feed-forward on the closed inner loop: the plant with its P loop closed (u = kp (r - x), the set's kp) is "
+    "driven by the training references r = x_ref; each variant learns the inverse x -> r of that closed loop from "
+    "the measured x; applied, r = f(x_des) is the reference fed into the same closed loop. The closed loop is "
+    "not an integrator, so a bias of the model gives a bounded offset instead of a drift (the configuration of "
+    "hybrid-simulation compensators around a PID-controlled actuator)")
 
 
 @dataclass
@@ -109,6 +135,15 @@ class StudyConfig:
     #: factor on every protocol voltage: a number, or "auto" (`working_range_scale`); None: 1 for the paper's
     #: plant (sharghi2020, Table 1 as published), "auto" for any other set
     voltage_scale: float | str | None = None
+    #: variants fitted on the closed inner loop as well; None: those of `CLOSEDLOOP_VARIANTS` among ``variants``;
+    #: () for none
+    closedloop_variants: tuple | None = None
+    #: worker processes for the fits and runs (None: min(2, CPU count)); the results do not depend on it
+    jobs: int | None = None
+    #: True: the feed-forward commands row by row, bit for bit the streaming controller's (the numbers of the
+    #: study before the batch runs, ~2x the cost of an RBF run); False: blocked products, equal to round-off
+    #: (the study's figures move by up to ~5e-8 relative, i.e. ~1e-12 of the peak displacement)
+    exact_commands: bool = False
 
     def to_dict(self) -> dict:
         return {
@@ -123,6 +158,8 @@ class StudyConfig:
                 "steady_start_s": self.untrained.skip_cycles * self.untrained.period},
             "models": {m: {"train": list(s.train), "test": list(s.test)} for m, s in self.models.items()},
             "seed": self.seed, "voltage_scale": self.voltage_scale,
+            "exact_commands": self.exact_commands,
+            "closedloop_variants": None if self.closedloop_variants is None else list(self.closedloop_variants),
         }
 
 
@@ -143,11 +180,22 @@ def quick_config() -> StudyConfig:
 # -- co-simulation runs ----------------------------------------------------------------------------------
 
 class Runner:
-    """Runs the three loops of Fig. 5/7 through the master with a fresh plant FMU slave per run."""
+    """Runs the loops of Fig. 5/7 through the master with a fresh plant FMU slave per run.
 
-    def __init__(self, fmu_path: Path, dt: float):
+    Every run goes through `cosim.master.Master` and the plant FMU, on the compiled fast path where every component
+    has a native form (the plant FMU, `FeedbackCorrection`; the PIDF slave runs in Python). A feed-forward
+    controller's command depends on x_ref only, so by default (``streaming=False``) it is computed in one batch
+    (`control.feedforward.planned_command` in blocked matrix products: the streaming `FeedForwardController`'s
+    command to round-off, ~1e-15 relative; ``exact=True``: row by row, bit for bit) and played into the loop as
+    an input signal; ``streaming=True`` runs
+    the controller slave step by step instead.
+    """
+
+    def __init__(self, fmu_path: Path, dt: float, streaming: bool = False, exact: bool = False):
         self.fmu_path = Path(fmu_path)
         self.dt = float(dt)
+        self.streaming = bool(streaming)
+        self.exact = bool(exact)          # batch commands bit for bit the streaming controller's (slower)
 
     def _plant(self):
         from ..cosim.fmu_slave import FMUSlave
@@ -157,7 +205,7 @@ class Runner:
     def _run(self, slaves, connections, stop, inputs, record):
         from ..cosim.master import Master
 
-        master = Master(slaves, connections, self.dt)
+        master = Master(slaves, connections, self.dt, fastpath="auto")
         try:
             res = master.run(stop, inputs=inputs, record=record)
         finally:
@@ -180,11 +228,56 @@ class Runner:
         tt, rec = self._run(slaves, conns, t[-1], {"pidf.x_ref": x_ref}, ["plant.x", "pidf.u"])
         return _check_grid(t, tt, rec["plant.x"], "PIDF run"), rec["pidf.u"]
 
+    def p_loop(self, t: np.ndarray, r: np.ndarray, kp: float, u_ff: np.ndarray | None = None):
+        """(x, u): the plant with the proportional loop u = u_ff + kp (r - x) closed (u_ff = 0 if None)."""
+        from ..control.feedback_correction import FeedbackCorrection
+
+        slaves = {"p": FeedbackCorrection("p", parameters={"kp": float(kp), "ki": 0.0, "dt": self.dt}),
+                  "plant": self._plant()}
+        conns = [("plant.x", "p.x_m"), ("p.u", "plant.u_valve")]
+        inputs = {"p.x_t": r, "p.u_ff": np.zeros_like(r) if u_ff is None else u_ff}
+        tt, rec = self._run(slaves, conns, t[-1], inputs, ["plant.x", "p.u"])
+        return _check_grid(t, tt, rec["plant.x"], "P-loop run"), rec["p.u"]
+
     def feedforward(self, model, t: np.ndarray, x_ref: np.ndarray, kp: float | None = None):
-        """Predicted voltage -> plant, through the FeedForwardController slave (input x_des, output u); with
-        ``kp`` a proportional loop closes around it: u = u_ff + kp (x_ref - x) (the 2-DOF structure of a rig whose
-        inner P loop stays on). Returns (x, u, notes): ``notes`` are the controller's warnings (x_des outside the
+        """Predicted voltage -> plant (the feed-forward controller's command for x_des = x_ref); with ``kp`` a
+        proportional loop closes around it: u = u_ff + kp (x_ref - x) (the 2-DOF structure of a rig whose inner
+        P loop stays on). Returns (x, u, notes): ``notes`` are the controller's warnings (x_des outside the
         training range)."""
+        if self.streaming:
+            return self._feedforward_streaming(model, t, x_ref, kp)
+        from ..control.feedforward import planned_command
+
+        u_ff, notes = planned_command(model, x_ref, self.dt, t=t, name="ff", exact=self.exact)
+        if kp is not None:
+            return (*self.p_loop(t, x_ref, kp, u_ff=u_ff), notes)
+        tt, rec = self._run({"plant": self._plant()}, [], t[-1], {"plant.u_valve": u_ff},
+                            ["plant.x", "plant.u_valve"])
+        return _check_grid(t, tt, rec["plant.x"], "feed-forward run"), rec["plant.u_valve"], notes
+
+    def feedforward_on_closed_loop(self, model, t: np.ndarray, x_des: np.ndarray, kp: float):
+        """(x, r, notes): a closed-loop inverse model (x -> the P loop's reference) as feed-forward on the closed
+        loop: r = model(x_des) is the reference of u = kp (r - x)."""
+        if self.streaming:
+            from ..control.feedback_correction import FeedbackCorrection
+            from ..control.feedforward import FeedForwardController
+
+            notes: list[str] = []
+            ff = FeedForwardController(model, name="ff")
+            ff.on_warning = notes.append
+            slaves = {"ff": ff, "plant": self._plant(),
+                      "p": FeedbackCorrection("p", parameters={"kp": float(kp), "ki": 0.0, "dt": self.dt})}
+            conns = [("ff.u", "p.x_t"), ("plant.x", "p.x_m"), ("p.u", "plant.u_valve")]
+            tt, rec = self._run(slaves, conns, t[-1], {"ff.x_des": x_des, "p.u_ff": np.zeros_like(x_des)},
+                                ["plant.x", "ff.u"])
+            return _check_grid(t, tt, rec["plant.x"], "closed-loop feed-forward run"), rec["ff.u"], notes
+        from ..control.feedforward import planned_command
+
+        r, notes = planned_command(model, x_des, self.dt, t=t, name="ff", exact=self.exact)
+        return self.p_loop(t, r, kp)[0], r, notes
+
+    def _feedforward_streaming(self, model, t, x_ref, kp):
+        """`feedforward` with the `FeedForwardController` slave stepped by the master (input x_des, output u)."""
         from ..control.feedforward import FeedForwardController
 
         notes: list[str] = []
@@ -348,12 +441,98 @@ def _ne_metrics(protocol: Protocol, t, x_ref, x):
     return max_steady_ne_pct(t, x_ref, x, protocol.period, protocol.skip_cycles)
 
 
-def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None,
-                        plant=None, variant: str | None = None, voltage_scale=None) -> dict:
-    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
-    the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
-    the configuration's plant."""
-    t_start = time.perf_counter()
+# -- work units (top-level functions: they run inline or in worker processes, with the same results) -----------
+
+def _pidf_unit(fmu: str, dt: float, plant_ss, train_refs, max_evaluations: int, runs) -> dict:
+    """Tune the PIDF on the training references (ITAE, linearised plant), then run it on every (key, t, x_ref)."""
+    from ..control.pidf import tune_pidf
+
+    t0 = time.perf_counter()
+    tuning = tune_pidf(plant_ss, train_refs, dt, max_evaluations=max_evaluations)
+    t1 = time.perf_counter()
+    runner = Runner(fmu, dt)
+    x = {key: runner.pid(tuning.parameters, t, x_ref)[0] for key, t, x_ref in runs}
+    return {"tuning": tuning, "x": x, "timings": {"pidf_tuning_s": t1 - t0, "pid_runs_s": time.perf_counter() - t1}}
+
+
+def _lssvm_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, verbose: bool, runs,
+                closed_loop_kp: float | None = None, exact: bool = False) -> dict:
+    """Fit one inverse model on ``segments`` [(input, target), ...] and run it on every (key, t, x_des).
+
+    Open loop (``closed_loop_kp`` None): the model maps x -> valve voltage, its command drives the plant.
+    On the closed loop: the model maps x -> the reference r of the plant's P loop, u = kp (r - x)."""
+    t0 = time.perf_counter()
+    model = _fit_model(kwargs, segments, dt, seed, verbose=verbose)
+    t1 = time.perf_counter()
+    runner = Runner(fmu, dt, exact=exact)
+    out: dict = {}
+    for key, t, x_des in runs:
+        if closed_loop_kp is None:
+            out[key] = runner.feedforward(model, t, x_des)
+        else:
+            out[key] = runner.feedforward_on_closed_loop(model, t, x_des, closed_loop_kp)
+    info = {"tuning": getattr(model, "tuning_", None), "solver": getattr(model.regressor_, "solver_", None),
+            "n_features": len(getattr(model, "feature_names_", []) or [])}
+    return {"info": info, "runs": out, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
+
+
+def _p_loop_unit(fmu: str, dt: float, kp: float, runs) -> dict:
+    """The plant's P loop on every (key, t, r, u_ff): x."""
+    runner = Runner(fmu, dt)
+    return {key: runner.p_loop(t, r, kp, u_ff=u_ff)[0] for key, t, r, u_ff in runs}
+
+
+class _Pool:
+    """Runs work units inline (``jobs`` 1) or on worker processes (spawned: no inherited FMU instances or BLAS
+    threads); results are collected by key, so they do not depend on the order the units finish in."""
+
+    def __init__(self, jobs: int):
+        self.jobs = int(jobs)
+        self._ex = None
+        if self.jobs > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._ex = ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, fn, *args):
+        if self._ex is None:
+            from concurrent.futures import Future
+
+            f: Future = Future()
+            try:
+                f.set_result(fn(*args))
+            except BaseException as exc:   # re-raised by result(), as a worker's exception is
+                f.set_exception(exc)
+            return f
+        return self._ex.submit(fn, *args)
+
+    def close(self, abort: bool = False):
+        """Wait for the workers to end; ``abort`` (an error or a signal is on its way up): stop them now."""
+        if self._ex is None:
+            return
+        procs = list((getattr(self._ex, "_processes", None) or {}).values()) if abort else []
+        for proc in procs:
+            proc.terminate()
+        self._ex.shutdown(wait=not abort, cancel_futures=True)
+        for proc in procs:
+            proc.join(2.0)
+            if proc.is_alive():   # a master run in the worker turns SIGTERM into that unit's exception
+                proc.kill()
+                proc.join(2.0)
+
+
+def _jobs(cfg: StudyConfig) -> int:
+    if cfg.jobs is None:
+        return max(1, min(2, os.cpu_count() or 1))
+    if isinstance(cfg.jobs, bool) or not isinstance(cfg.jobs, int) or cfg.jobs < 1:
+        raise InputError(f"jobs must be a whole number >= 1, got {cfg.jobs!r}")
+    return cfg.jobs
+
+
+# -- the study, step by step -----------------------------------------------------------------------------------
+
+def _study_config(quick, config, plant, variant, voltage_scale) -> StudyConfig:
     cfg = config or (quick_config() if quick else StudyConfig())
     if plant is not None:
         cfg = replace(cfg, plant=str(plant))
@@ -362,6 +541,20 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     if voltage_scale is not None:
         cfg = replace(cfg, voltage_scale=voltage_scale)
     check_plant(cfg.plant, cfg.plant_variant)
+    if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
+        raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
+                         f"{sorted(cfg.variants)}")
+    if cfg.closedloop_variants is None:
+        cfg = replace(cfg, closedloop_variants=tuple(v for v in CLOSEDLOOP_VARIANTS if v in cfg.variants))
+    unknown = [v for v in cfg.closedloop_variants if v not in cfg.variants]
+    if unknown:
+        raise InputError(f"closedloop_variants {unknown} are not among the variants {sorted(cfg.variants)}")
+    cfg = replace(cfg, closedloop_variants=tuple(cfg.closedloop_variants))
+    _jobs(cfg)
+    return cfg
+
+
+def _output_folder(out_dir) -> Path:
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
@@ -369,9 +562,51 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
-        raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
-                         f"{sorted(cfg.variants)}")
+    return out
+
+
+def _open_loop_unit(fmu: str, dt: float, protocol: Protocol):
+    return Runner(fmu, dt).open_loop(protocol)
+
+
+def _reference_data(pool, fmu, cfg: StudyConfig, say) -> tuple[dict, tuple | None]:
+    """Step 1: every protocol the models use, and the untrained excitation, open loop through the plant FMU."""
+    needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
+    say(f"step 1/4 open-loop references: {len(needed)} protocols"
+        + (f" and {cfg.untrained.label}" if cfg.untrained is not None else ""))
+    units = {n: pool.submit(_open_loop_unit, str(fmu), cfg.dt, cfg.protocols[n]) for n in needed}
+    if cfg.untrained is not None:
+        units["chirp"] = pool.submit(_open_loop_unit, str(fmu), cfg.dt, cfg.untrained)
+    data = {n: units[n].result() for n in needed}
+    return data, (units["chirp"].result() if cfg.untrained is not None else None)
+
+
+def _test_runs(spec, data, chirp) -> list:
+    """(key, t, x_ref) of a model's test sets and the untrained excitation."""
+    runs = [(n, data[n][0], data[n][2]) for n in spec.test]
+    return runs + ([("chirp", chirp[0], chirp[2])] if chirp is not None else [])
+
+
+def _closedloop_data(runner: Runner, cfg: StudyConfig, data: dict, kp: float) -> dict:
+    """Step 1b: the training references through the plant with its P loop closed (u = kp (r - x)): the closed-loop
+    inverse models learn x -> r from these (r = the open-loop reference x_ref of the protocol)."""
+    train = sorted({n for s in cfg.models.values() for n in s.train})
+    return {n: (data[n][0], data[n][2], runner.p_loop(data[n][0], data[n][2], kp)[0]) for n in train}
+
+
+def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, config: StudyConfig | None = None,
+                        plant=None, variant: str | None = None, voltage_scale=None, jobs: int | None = None) -> dict:
+    """Run the whole study into ``out_dir`` (table3.md/.csv, fig*.png, summary.json, timeseries.npz); returns
+    the summary. ``plant`` (a parameter-set name or JSON file) and ``variant`` (`plant.model.VARIANTS`) replace
+    the configuration's plant, ``jobs`` its worker processes (spawned: a script that calls this with jobs > 1
+    keeps its top-level code under ``if __name__ == "__main__":``, as `multiprocessing` requires)."""
+    t_start = time.perf_counter()
+    cfg = _study_config(quick, config, plant, variant, voltage_scale)
+    if jobs is not None:
+        cfg = replace(cfg, jobs=jobs)
+    out = _output_folder(out_dir)
+    jobs = _jobs(cfg)
+
     def say(m):
         log(f"[paper numerical {time.perf_counter() - t_start:6.1f} s] {m}", progress)
 
@@ -381,7 +616,6 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
         timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
 
     from ..plant.build import build_actuator_fmu
-    from ..plant.model import linear_state_space
     from ..plant.params import load_params
 
     say(f"building / loading the {cfg.plant} actuator FMU (FMI 2.0 CS, cached)")
@@ -394,97 +628,240 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
     if vscale != 1.0:
         say(f"protocol voltages x {vscale:g} for {cfg.plant} ({vscale_details.get('rule', 'given')})")
 
-    # 1. reference data: Table 1 protocols open loop through the plant FMU
-    needed = sorted({n for s in cfg.models.values() for n in (*s.train, *s.test)})
-    data = {}
-    t0 = time.perf_counter()
-    for i, n in enumerate(needed):
-        p = cfg.protocols[n]
-        say(f"step 1/4 open-loop reference {p.label} ({p.equation}, {p.duration:g} s)  [{i + 1}/{len(needed)}]")
-        data[n] = runner.open_loop(p)
-    chirp = None
-    if cfg.untrained is not None:
-        say(f"step 1/4 open-loop reference {cfg.untrained.label}")
-        chirp = runner.open_loop(cfg.untrained)
-    lap("open_loop_runs_s", t0)
+    pool = _Pool(jobs)
+    try:
+        # 1. reference data: Table 1 protocols open loop through the plant FMU
+        t0 = time.perf_counter()
+        data, chirp = _reference_data(pool, fmu, cfg, say)
+        lap("open_loop_runs_s", t0)
 
-    # 2. PIDF: tune on the training references, run on every test set
-    A, B, C, D = (np.asarray(m, float) for m in linear_state_space(params, inner_loop=False))
+        # 2 + 3: the PIDF and every LS-SVM fit with its runs are independent work units on the worker processes
+        say(f"steps 2-3/4 PIDF tuning and runs, {len(cfg.variants)} LS-SVM variants x {len(cfg.models)} models "
+            f"(fit + feed-forward runs) on {jobs} worker process{'es' if jobs > 1 else ''}")
+        t0 = time.perf_counter()
+        res = _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, progress and jobs == 1, say, timings)
+        lap("parallel_steps_wall_s", t0)
+        cfg = replace(cfg, best_variant=res.best)
+
+        # 4. metrics and report
+        say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {res.best}"
+            + (f", on the closed loop: {res.closed_best})" if res.closed_best else ")"))
+        summary = _summary(cfg, res, data, chirp, params, fmu, quick, jobs, vscale, vscale_details,
+                           time.perf_counter() - t_start)
+        t0 = time.perf_counter()
+        say("        figures (fig8-10, untrained chirp; on the workers) and timeseries.npz (every recorded signal)")
+        figures = _write_figures(out, cfg, data, res.pid, res.ff, chirp, res.pid_chirp, submit=pool.submit)
+        report.write_arrays(out / "timeseries.npz",
+                            _timeseries(data, res.pid, res.ff, chirp, res.pid_chirp, res.closed, res.p_only))
+        for f in figures:
+            f.result()
+        lap("figures_s", t0)
+    except BaseException:
+        pool.close(abort=True)
+        raise
+    pool.close()
+    summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
+    summary["elapsed_s"] = time.perf_counter() - t_start
+    summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
+    report.write_table3(out, summary)
+    report.write_summary(out, summary)
+    say(f"done in {summary['elapsed_s']:.1f} s -> {out / 'table3.md'}")
+    return json_safe(summary)
+
+
+@dataclass
+class _RunResults:
+    """What steps 2-3 produced (keys: (variant, model, test) for the LS-SVM runs, test for PIDF / P loop)."""
+
+    tuning: object = None
+    pid: dict = field(default_factory=dict)
+    pid_chirp: np.ndarray | None = None
+    ff: dict = field(default_factory=dict)
+    u_ff: dict = field(default_factory=dict)
+    vrmse: dict = field(default_factory=dict)     # RMS error of the predicted voltage against the protocol's (V)
+    variant_info: dict = field(default_factory=dict)
+    extrapolated: list = field(default_factory=list)
+    best: str = ""
+    selection: dict = field(default_factory=dict)
+    ploop_variants: list = field(default_factory=list)
+    ff_p: dict = field(default_factory=dict)
+    closed: dict = field(default_factory=dict)
+    closed_info: dict = field(default_factory=dict)
+    closed_best: str | None = None
+    closed_selection: dict = field(default_factory=dict)
+    p_only: dict = field(default_factory=dict)
+
+
+def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timings) -> _RunResults:
+    """Steps 2-3: submit the PIDF and LS-SVM units, do the closed-loop training runs and the P loop alone here
+    meanwhile, then collect; the best variants are chosen on training data only."""
+    def lap(key: str, t0: float) -> None:
+        timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
+
+    res = _RunResults()
+    kp = float(params["kp"])
+    pid_f, lssvm_f = _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose)
+    closed_f = {}
+    if cfg.closedloop_variants:
+        say(f"step 1b/4 training references through the plant with its P loop closed (kp = {kp:g} "
+            f"{params.command_unit}/m)")
+        t0 = time.perf_counter()
+        cl_data = _closedloop_data(runner, cfg, data, kp)
+        lap("closedloop_data_runs_s", t0)
+        for vname in cfg.closedloop_variants:
+            for m, spec in cfg.models.items():
+                segs = [(cl_data[n][2], cl_data[n][1]) for n in spec.train]
+                closed_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"],
+                                                   segs, cfg.seed, verbose, _test_runs(spec, data, chirp), kp,
+                                                   cfg.exact_commands)
+    t0 = time.perf_counter()
+    res.p_only = {key: runner.p_loop(t, x_ref, kp)[0] for key, t, x_ref in _pid_runs(cfg, data, chirp)}
+    lap("ploop_only_runs_s", t0)
+
+    _collect_pidf(res, pid_f.result(), say, timings)
+    _collect_open_loop(res, cfg, lssvm_f, data, chirp, say, timings)
+    if cfg.best_variant == "auto":
+        res.best, res.selection = select_best_variant(res.variant_info)
+    else:
+        res.best = cfg.best_variant
+
+    # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around
+    # the feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
+    res.ploop_variants = list(dict.fromkeys(v for v in (res.best, PAPER_VARIANT) if v in cfg.variants))
+    say(f"step 3b/4 LS-SVM {', '.join(res.ploop_variants)} + P loop (kp = {kp:g} {params.command_unit}/m)")
+    p_units = {(vname, m): pool.submit(_p_loop_unit, str(fmu), cfg.dt, kp,
+                                       [(n, data[n][0], data[n][2], res.u_ff[(vname, m, n)]) for n in spec.test])
+               for vname in res.ploop_variants for m, spec in cfg.models.items()}
+    _collect_closed_loop(res, cfg, closed_f, say, timings)
+    for (vname, m), f in p_units.items():
+        for n, x in f.result().items():
+            res.ff_p[(vname, m, n)] = x
+    if res.closed_info:
+        res.closed_best, res.closed_selection = select_best_variant(res.closed_info)
+    return res
+
+
+def _pid_runs(cfg, data, chirp) -> list:
+    """(key, t, x_ref) of every test set and the untrained excitation (each once)."""
+    tests = sorted({n for s in cfg.models.values() for n in s.test})
+    return [(n, data[n][0], data[n][2]) for n in tests] + ([("chirp", chirp[0], chirp[2])] if chirp is not None
+                                                          else [])
+
+
+def _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose):
+    from ..plant.model import linear_state_space
+
+    A, B, C, D = (np.asarray(mm, float) for mm in linear_state_space(params, inner_loop=False))
     plant_ss = (A, B[:, 1:2], C[0:1, :], D[0:1, 1:2])
     train_refs = [data[n][2] for s in cfg.models.values() for n in s.train]
-    say(f"step 2/4 tuning the PIDF (ITAE on {len(train_refs)} training references, linearised plant)")
-    from ..control.pidf import tune_pidf
+    pid_f = pool.submit(_pidf_unit, str(fmu), cfg.dt, plant_ss, train_refs, cfg.pidf_max_evaluations,
+                        _pid_runs(cfg, data, chirp))
+    lssvm_f = {}
+    # kernel (RBF) variants first: the longest units, so the workers finish together
+    for vname, vspec in sorted(cfg.variants.items(), key=lambda kv: kv[1]["kwargs"].get("kernel") == "linear"):
+        for m, spec in cfg.models.items():
+            segs = [(data[n][2], data[n][1]) for n in spec.train]
+            lssvm_f[(vname, m)] = pool.submit(_lssvm_unit, str(fmu), cfg.dt, vspec["kwargs"], segs, cfg.seed,
+                                              verbose, _test_runs(spec, data, chirp), None, cfg.exact_commands)
+    return pid_f, lssvm_f
 
-    t0 = time.perf_counter()
-    tuning = tune_pidf(plant_ss, train_refs, cfg.dt, max_evaluations=cfg.pidf_max_evaluations)
-    lap("pidf_tuning_s", t0)
-    say("        gains: " + ", ".join(f"{k}={v:.4g}" for k, v in tuning.parameters.items()))
-    tests = sorted({n for s in cfg.models.values() for n in s.test})
-    pid = {}
-    t0 = time.perf_counter()
-    for i, n in enumerate(tests):
-        say(f"step 2/4 PID-controlled plant on {cfg.protocols[n].label}  [{i + 1}/{len(tests)}]")
-        t, _, x_ref = data[n]
-        pid[n] = runner.pid(tuning.parameters, t, x_ref)[0]
-    pid_chirp = runner.pid(tuning.parameters, chirp[0], chirp[2])[0] if chirp is not None else None
-    lap("pid_runs_s", t0)
 
-    # 3. LS-SVM models x variants: fit, then feed-forward runs
-    ff: dict[tuple[str, int, int | str], np.ndarray] = {}
-    models_fitted: dict[tuple[str, int], object] = {}
-    variant_info = {}
-    extrapolated: list[dict] = []
-    vrmse: dict = {}  # RMS error of the predicted voltage against the protocol's voltage (V)
+def _collect_pidf(res: _RunResults, pidf: dict, say, timings) -> None:
+    for k, v in pidf["timings"].items():
+        timings[k] = timings.get(k, 0.0) + v
+    res.tuning, res.pid = pidf["tuning"], pidf["x"]
+    say("        PIDF gains: " + ", ".join(f"{k}={v:.4g}" for k, v in res.tuning.parameters.items()))
+    res.pid_chirp = res.pid.pop("chirp", None)
+
+
+def _collect_open_loop(res: _RunResults, cfg, lssvm_f, data, chirp, say, timings) -> None:
     for vname, vspec in cfg.variants.items():
         fit_s = ff_s = 0.0
         fitted: dict = {}
-        for m, spec in cfg.models.items():
-            say(f"step 3/4 LS-SVM {vname}: fitting model {m} on Data #{', #'.join(map(str, spec.train))}")
-            t0 = time.perf_counter()
-            segs = [(data[n][2], data[n][1]) for n in spec.train]
-            model = _fit_model(vspec["kwargs"], segs, cfg.dt, cfg.seed, verbose=progress)
-            models_fitted[(vname, m)] = model
-            fit_s += time.perf_counter() - t0
-            lap("lssvm_fit_s", t0)
-            fitted[m] = {"tuning": getattr(model, "tuning_", None),
-                         "solver": getattr(model.regressor_, "solver_", None),
-                         "n_features": len(getattr(model, "feature_names_", []) or [])}
-            t0 = time.perf_counter()
-            runs = [(n, data[n]) for n in spec.test] + ([("chirp", chirp)] if chirp is not None else [])
-            for n, (t, _, x_ref) in runs:
-                ff[(vname, m, n)], u_ff, notes = runner.feedforward(model, t, x_ref)
+        for m in cfg.models:
+            unit = lssvm_f[(vname, m)].result()
+            fitted[m] = unit["info"]
+            fit_s += unit["fit_s"]
+            ff_s += unit["runs_s"]
+            for n, (x_ff, u_ff, notes) in unit["runs"].items():
+                res.ff[(vname, m, n)], res.u_ff[(vname, m, n)] = x_ff, u_ff
                 v_true = data[n][1] if n != "chirp" else chirp[1]
-                vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
+                res.vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
                 if notes:
-                    extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
-                                         "first": notes[0]})
-                say(f"        model {m} ({vname}): feed-forward run on {'the chirp' if n == 'chirp' else f'Data #{n}'}"
-                    " done")
-            lap("feedforward_runs_s", t0)
-            ff_s += time.perf_counter() - t0
-            say(f"        model {m} ({vname}): {len(runs)} feed-forward runs done")
-        variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
-                               "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
+                    res.extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
+                                             "first": notes[0]})
+            say(f"        model {m} ({vname}): fitted in {unit['fit_s']:.1f} s, {len(unit['runs'])} feed-forward "
+                "runs done")
+        timings["lssvm_fit_s"] = timings.get("lssvm_fit_s", 0.0) + fit_s
+        timings["feedforward_runs_s"] = timings.get("feedforward_runs_s", 0.0) + ff_s
+        res.variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
+                                   "fit_s": round(fit_s, 2), "feedforward_runs_s": round(ff_s, 2), "models": fitted}
 
-    # 4. metrics and report
-    best, selection = select_best_variant(variant_info) if cfg.best_variant == "auto" else (cfg.best_variant, {})
-    cfg = replace(cfg, best_variant=best)
 
-    # 3b. the best variant and the paper's configuration again, with the plant's P gain closing a loop around the
-    # feed-forward (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models
-    kp_loop = float(params["kp"])
-    ploop_variants = list(dict.fromkeys(v for v in (best, PAPER_VARIANT) if v in cfg.variants))
-    ff_p: dict = {}
-    t0 = time.perf_counter()
-    for vname in ploop_variants:
-        for m, spec in cfg.models.items():
-            say(f"step 3/4 LS-SVM {vname} + P loop (kp = {kp_loop:g} {params.command_unit}/m): model {m}")
-            for n in spec.test:
-                t, _, x_ref = data[n]
-                ff_p[(vname, m, n)] = runner.feedforward(models_fitted[(vname, m)], t, x_ref, kp=kp_loop)[0]
-    lap("feedforward_ploop_runs_s", t0)
-    del models_fitted
-    say(f"step 4/4 metrics, Table 3, figures, summary (best variant: {best})")
+def _collect_closed_loop(res: _RunResults, cfg, closed_f, say, timings) -> None:
+    for vname in cfg.closedloop_variants:
+        fit_s = runs_s = 0.0
+        fitted = {}
+        for m in cfg.models:
+            unit = closed_f[(vname, m)].result()
+            fitted[m] = unit["info"]
+            fit_s += unit["fit_s"]
+            runs_s += unit["runs_s"]
+            for n, (x_cl, _r, notes) in unit["runs"].items():
+                res.closed[(vname, m, n)] = x_cl
+                if notes:
+                    res.extrapolated.append({"variant": f"{vname} (closed loop)", "model": m, "test": n,
+                                             "warnings": len(notes), "first": notes[0]})
+            say(f"        model {m} ({vname} on the closed loop): fitted in {unit['fit_s']:.1f} s, "
+                f"{len(unit['runs'])} runs done")
+        timings["closedloop_fit_s"] = timings.get("closedloop_fit_s", 0.0) + fit_s
+        timings["closedloop_runs_s"] = timings.get("closedloop_runs_s", 0.0) + runs_s
+        res.closed_info[vname] = {"fit_s": round(fit_s, 2), "runs_s": round(runs_s, 2), "models": fitted}
+
+
+def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscale, vscale_details, elapsed) -> dict:
+    kp = float(params["kp"])
+    rows = _rows(cfg, data, res.pid, res.ff, res.vrmse, res.ploop_variants, res.ff_p, res.closed, res.closed_best,
+                 res.p_only)
+    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
+    means = {}
+    for m in cfg.models:
+        mr = [r for r in rows if r["model"] == m]
+        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
+                         for k in keys}
+        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
+    untrained = _untrained_rows(cfg, chirp, res.pid_chirp, res.ff, res.vrmse, res.closed, res.closed_best,
+                                res.p_only)
+    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
+    closed_rule = (SELECTION_RULE.replace("voltage MSE (V^2", "reference MSE (m^2") if res.closed_selection
+                   else "none")
+    return {
+        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
+        "rows": rows, "means": means, "untrained": untrained,
+        "variants": res.variant_info, "best_variant": cfg.best_variant,
+        "best_variant_selection": {"rule": SELECTION_RULE if res.selection else "fixed by the configuration",
+                                   "criterion_v2": res.selection},
+        "out_of_training_range": res.extrapolated,
+        "pidf": res.tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
+        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
+                                   "voltage_scale_details": vscale_details, "jobs": jobs},
+        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
+                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
+                    **_linear_feedforward_targets(rows),
+                    **_closedloop_targets(rows, res.closed_best),
+                    "elapsed_le_180_s": elapsed <= 180.0},
+        "drift": _drift_notes(rows, cfg.variants, res.ploop_variants),
+        "ploop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": res.ploop_variants,
+                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
+        "closedloop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": list(cfg.closedloop_variants),
+                       "best_variant": res.closed_best, "description": CLOSEDLOOP_DESCRIPTION,
+                       "best_variant_selection": {"rule": closed_rule, "criterion_m2": res.closed_selection},
+                       "fits": res.closed_info},
+        "elapsed_s": elapsed,
+    }
+
+
+def _rows(cfg, data, pid, ff, vrmse, ploop_variants, ff_p, closed, closed_best, p_only) -> list[dict]:
     rows = []
     for m, spec in cfg.models.items():
         for n in spec.test:
@@ -500,69 +877,65 @@ def run_numerical_study(out_dir, quick: bool = False, progress: bool = True, con
             for vname in ploop_variants:
                 row[f"lssvm_{vname}_ploop_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, ff_p[(vname, m, n)])
             row["lssvm_ploop_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_ploop_max_steady_ne_pct"]
+            _closed_columns(row, cfg, p, t, x_ref, m, n, closed, closed_best, p_only)
             row["voltage_rms_v"] = float(np.sqrt(np.mean(data[n][1] ** 2)))
             row["lssvm_max_steady_ne_pct"] = row[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
             row["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3.get((m, n))
             rows.append(row)
-    keys = [k for k in rows[0] if k.endswith("_pct")] if rows else []
-    means = {}
-    for m in cfg.models:
-        mr = [r for r in rows if r["model"] == m]
-        means[str(m)] = {k: (float(np.mean([r[k] for r in mr])) if all(r[k] is not None for r in mr) else None)
-                         for k in keys}
-        means[str(m)]["paper_lssvm_max_steady_ne_pct"] = PAPER_TABLE3_MEAN.get(m)
-    untrained = []
-    if chirp is not None:
-        t, _, x_ref = chirp
-        for m in cfg.models:
-            r = {"model": m, "excitation": cfg.untrained.label,
-                 "pid_max_steady_ne_pct": _ne_metrics(cfg.untrained, t, x_ref, pid_chirp)}
-            for vname in cfg.variants:
-                r[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(cfg.untrained, t, x_ref, ff[(vname, m, "chirp")])
-                r[f"lssvm_{vname}_voltage_rmse_v"] = vrmse[(vname, m, "chirp")]
-            r["lssvm_max_steady_ne_pct"] = r[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
-            untrained.append(r)
+    return rows
 
-    elapsed = time.perf_counter() - t_start
-    best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
-    summary = {
-        "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
-        "rows": rows, "means": means, "untrained": untrained,
-        "variants": variant_info, "best_variant": cfg.best_variant,
-        "best_variant_selection": {"rule": SELECTION_RULE if selection else "fixed by the configuration",
-                                   "criterion_v2": selection},
-        "out_of_training_range": extrapolated,
-        "pidf": tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
-        "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
-                                   "voltage_scale_details": vscale_details},
-        "targets": {"lssvm_max_steady_ne_pct_max": max(best_vals) if best_vals else None,
-                    "lssvm_le_0_5_pct_on_every_test": bool(best_vals) and max(best_vals) <= 0.5,
-                    **_linear_feedforward_targets(rows),
-                    "elapsed_le_180_s": elapsed <= 180.0},
-        "drift": _drift_notes(rows, cfg.variants, ploop_variants),
-        "ploop": {"kp": kp_loop, "unit": f"{params.command_unit}/m", "variants": ploop_variants,
-                  "source": f"the parameter set's inner-loop gain kp ({cfg.plant})"},
-        "elapsed_s": elapsed,
-    }
-    t0 = time.perf_counter()
-    say("        figures (fig8-10, untrained chirp)")
-    _write_figures(out, cfg, data, pid, ff, chirp, pid_chirp)
-    say("        timeseries.npz (every recorded signal)")
-    report.write_arrays(out / "timeseries.npz", _timeseries(data, pid, ff, chirp, pid_chirp))
-    lap("figures_s", t0)
-    summary["timings"] = {k: round(v, 2) for k, v in timings.items()}
-    summary["elapsed_s"] = time.perf_counter() - t_start
-    summary["targets"]["elapsed_le_180_s"] = summary["elapsed_s"] <= 180.0
-    report.write_table3(out, summary)
-    report.write_summary(out, summary)
-    say(f"done in {summary['elapsed_s']:.1f} s -> {out / 'table3.md'}")
-    return json_safe(summary)
+
+def _closed_columns(row, cfg, p, t, x_ref, m, n, closed, closed_best, p_only) -> None:
+    for vname in cfg.closedloop_variants:
+        row[f"lssvm_{vname}_closedloop_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, closed[(vname, m, n)])
+    if closed_best is not None:
+        row["lssvm_closedloop_max_steady_ne_pct"] = row[f"lssvm_{closed_best}_closedloop_max_steady_ne_pct"]
+    row["ploop_only_max_steady_ne_pct"] = _ne_metrics(p, t, x_ref, p_only[n])
+
+
+def _untrained_rows(cfg, chirp, pid_chirp, ff, vrmse, closed, closed_best, p_only) -> list[dict]:
+    untrained = []
+    if chirp is None:
+        return untrained
+    t, _, x_ref = chirp
+    for m in cfg.models:
+        r = {"model": m, "excitation": cfg.untrained.label,
+             "pid_max_steady_ne_pct": _ne_metrics(cfg.untrained, t, x_ref, pid_chirp)}
+        for vname in cfg.variants:
+            r[f"lssvm_{vname}_max_steady_ne_pct"] = _ne_metrics(cfg.untrained, t, x_ref, ff[(vname, m, "chirp")])
+            r[f"lssvm_{vname}_voltage_rmse_v"] = vrmse[(vname, m, "chirp")]
+        r["lssvm_max_steady_ne_pct"] = r[f"lssvm_{cfg.best_variant}_max_steady_ne_pct"]
+        _closed_columns(r, cfg, cfg.untrained, t, x_ref, m, "chirp", closed, closed_best, p_only)
+        untrained.append(r)
+    return untrained
+
+
+def _closedloop_targets(rows, closed_best) -> dict:
+    """The best closed-loop variant against the issue's numerical targets (<= 0.5 % on every test set, >= 3x
+    lower than linear-lags5 on its worst test set: open loop, and on the closed loop)."""
+    if not rows or closed_best is None:
+        return {}
+    vals = [r["lssvm_closedloop_max_steady_ne_pct"] for r in rows]
+    out = {"closedloop_best_variant": closed_best, "closedloop_max_steady_ne_pct_max": max(vals),
+           "closedloop_le_0_5_pct_on_every_test": max(vals) <= 0.5}
+    for key, name in ((f"lssvm_{LINEAR_FEEDFORWARD}_max_steady_ne_pct", "open_loop"),
+                      (f"lssvm_{LINEAR_FEEDFORWARD}_closedloop_max_steady_ne_pct", "closed_loop")):
+        if key in rows[0]:
+            worst = max(rows, key=lambda r: r[key])
+            best = worst["lssvm_closedloop_max_steady_ne_pct"]
+            out[f"closedloop_improvement_over_linear_lags5_{name}"] = (worst[key] / best) if best > 0 else None
+    return out
 
 
 FIGURE_NAMES = {1: "fig8_model1.png", 2: "fig9_model2.png", 3: "fig10_model3.png"}
 
 
-def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp):
+def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp, submit=None) -> list:
+    """Figs. 8-10 and the untrained chirp; ``submit(fn, *args)`` (a `_Pool`'s) draws them elsewhere: returns
+    its futures."""
+    if submit is None:
+        submit = _Pool(1).submit
+    futures = []
     v = cfg.best_variant
     for m, spec in cfg.models.items():
         panels = []
@@ -575,7 +948,8 @@ def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp)
                            "lssvm_label": f"LS-SVM feed-forward ({v})", "extra": _extra(cfg, ff, m, n, x_ref),
                            "steady_start": p.skip_cycles * p.period})
         name = FIGURE_NAMES.get(m, f"fig_model{m}.png")
-        report.plot_ne_figure(out / name, f"Normalized error of Model {m} (LS-SVM {v}) and the PIDF", panels)
+        futures.append(submit(report.plot_ne_figure, out / name,
+                              f"Normalized error of Model {m} (LS-SVM {v}) and the PIDF", panels))
     if chirp is not None:
         t, _, x_ref = chirp
         panels = [{"label": f"Model {m} on {cfg.untrained.label}", "t": t,
@@ -583,7 +957,9 @@ def _write_figures(out: Path, cfg: StudyConfig, data, pid, ff, chirp, pid_chirp)
                    "ne_lssvm": normalized_error(x_ref, ff[(v, m, "chirp")]),
                    "lssvm_label": f"LS-SVM feed-forward ({v})", "extra": _extra(cfg, ff, m, "chirp", x_ref),
                    "steady_start": cfg.untrained.skip_cycles * cfg.untrained.period} for m in cfg.models]
-        report.plot_ne_figure(out / "fig_untrained_chirp.png", "Excitation none of the models was trained on", panels)
+        futures.append(submit(report.plot_ne_figure, out / "fig_untrained_chirp.png",
+                              "Excitation none of the models was trained on", panels))
+    return futures
 
 
 def _extra(cfg: StudyConfig, ff, m, n, x_ref):
@@ -593,9 +969,10 @@ def _extra(cfg: StudyConfig, ff, m, n, x_ref):
     return [("LS-SVM feed-forward (paper configuration)", normalized_error(x_ref, ff[("paper", m, n)]))]
 
 
-def _timeseries(data, pid, ff, chirp, pid_chirp) -> dict:
-    """Every recorded signal of the study: ``data<N>_{t,v,x_ref,x_pid}``, ``model<M>_<variant>_data<N>_x_ff``
-    (``chirp_...`` for the untrained excitation); SI units, V for the voltage."""
+def _timeseries(data, pid, ff, chirp, pid_chirp, closed=None, p_only=None) -> dict:
+    """Every recorded signal of the study: ``data<N>_{t,v,x_ref,x_pid,x_ploop}``, ``model<M>_<variant>_data<N>_x_ff``,
+    ``model<M>_<variant>_closedloop_data<N>_x`` (``chirp_...`` for the untrained excitation); SI units, V for the
+    voltage."""
     arrays = {}
     for n, (t, v, x) in data.items():
         arrays.update({f"data{n}_t": t, f"data{n}_v": v, f"data{n}_x_ref": x})
@@ -605,4 +982,8 @@ def _timeseries(data, pid, ff, chirp, pid_chirp) -> dict:
         arrays.update({"chirp_t": chirp[0], "chirp_v": chirp[1], "chirp_x_ref": chirp[2], "chirp_x_pid": pid_chirp})
     for (vname, m, n), x in ff.items():
         arrays[f"model{m}_{vname}_{'chirp' if n == 'chirp' else f'data{n}'}_x_ff"] = x
+    for (vname, m, n), x in (closed or {}).items():
+        arrays[f"model{m}_{vname}_closedloop_{'chirp' if n == 'chirp' else f'data{n}'}_x"] = x
+    for n, x in (p_only or {}).items():
+        arrays[f"{'chirp' if n == 'chirp' else f'data{n}'}_x_ploop"] = x
     return arrays
