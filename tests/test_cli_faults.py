@@ -362,8 +362,9 @@ CASES = [
     # 3. no tracebacks
     Case("realtime-fast", sim_option('realtime = "fast"'), 2, "'realtime' must be a number", nothing_written),
     Case("step-1e-300-stop-1e300", absurd_grid, 2, "steps", nothing_written),
-    Case("stop-beyond-memory", lambda tmp: ["run", str(scenario(tmp)), "--out", str(tmp / "o"), "--quiet",
-                                            "--stop", "1e8"], 2, "GiB available", nothing_written),
+    # without --plot the rows stream to results.csv (test_cosim_streaming); only a plot needs them in memory
+    Case("plot-beyond-memory", lambda tmp: ["run", str(scenario(tmp)), "--out", str(tmp / "o"), "--quiet",
+                                            "--stop", "1e8", "--plot"], 2, "--plot of", nothing_written),
     Case("toml-nested-too-deeply", deep_toml, 2, "nested too deeply", nothing_written),
     Case("toml-not-utf8", not_utf8_toml, 2, "s.toml: not UTF-8", nothing_written),
     Case("info-malformed-xml", broken_model_description, 2, "modelDescription.xml cannot be read"),

@@ -73,22 +73,23 @@ typedef struct {
     double *V;
     int n_ext;
     const int *ext_slot;   /* V slot of external input j */
-    const double *ext;     /* (n + 1) x n_ext, row major */
+    const double *ext;     /* samples of steps ext_k0 .. (one row of n_ext per step), row major */
     int n_rec;
     const int *rec_slot;
-    double *rec;           /* (n + 1) x n_rec, row major */
+    double *rec;           /* rows of steps rec_k0 .. (n_rec values each), row major */
     int n_guard;           /* NaN/Inf guard over V[guard_first .. guard_first + n_guard) */
     int guard_first;
     int n_bounds;
     const int *bound_slot;
     const double *bound_lo, *bound_hi;
+    long ext_k0, rec_k0;   /* the steps whose samples/rows ext and rec start with (the caller streams chunks) */
 } Plan;
 
 typedef struct {
     long k;        /* step at which it failed */
     int kind;      /* 1 component status, 2 non-finite, 3 bound */
     int comp, op, status, index;
-    long rows;     /* rows 0 .. rows-1 of rec hold results after the last call (kept on an interrupt) */
+    long rows;     /* steps 0 .. rows-1 are recorded after the last call (rec holds those from rec_k0 on) */
 } Fail;
 
 static int guard_ok(const Op *o, long k, long n) {
@@ -202,11 +203,11 @@ int lsffc_sync3(const Sync *s, double t, double h) {
 }
 
 static void load_ext(const Plan *p, long k) {
-    for (int j = 0; j < p->n_ext; j++) p->V[p->ext_slot[j]] = p->ext[k * p->n_ext + j];
+    for (int j = 0; j < p->n_ext; j++) p->V[p->ext_slot[j]] = p->ext[(k - p->ext_k0) * p->n_ext + j];
 }
 
 static void record(const Plan *p, long k) {
-    double *r = p->rec + k * p->n_rec;
+    double *r = p->rec + (k - p->rec_k0) * p->n_rec;
     for (int j = 0; j < p->n_rec; j++) r[j] = p->V[p->rec_slot[j]];
 }
 

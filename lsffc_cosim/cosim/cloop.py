@@ -42,7 +42,7 @@ class Plan(ctypes.Structure):
                 ("n_rec", ctypes.c_int), ("rec_slot", _P(ctypes.c_int)), ("rec", _P(ctypes.c_double)),
                 ("n_guard", ctypes.c_int), ("guard_first", ctypes.c_int), ("n_bounds", ctypes.c_int),
                 ("bound_slot", _P(ctypes.c_int)), ("bound_lo", _P(ctypes.c_double)),
-                ("bound_hi", _P(ctypes.c_double))]
+                ("bound_hi", _P(ctypes.c_double)), ("ext_k0", ctypes.c_long), ("rec_k0", ctypes.c_long)]
 
 
 class Fail(ctypes.Structure):

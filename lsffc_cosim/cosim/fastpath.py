@@ -129,8 +129,8 @@ class FastPlan(PlanBase):
         ops_bc = [cop(o) for o in prog.B + prog.C]
         self.ops_a = (Op * max(1, len(ops_a)))(*ops_a)
         self.ops_bc = (Op * max(1, len(ops_bc)))(*ops_bc)
-        self.ext = np.ascontiguousarray(np.array([ext[k] for k in prog.ext_keys], dtype=float).T) \
-            if prog.ext_keys else np.zeros((n + 1, 1))
+        self.inputs = ext
+        self.ext = np.zeros((1, 1))       # the chunk's samples (`_load_ext`); a valid pointer without inputs
         self.ext_slot = (ctypes.c_int * max(1, len(ext_slot)))(*ext_slot)
 
         def slot(x):
@@ -144,32 +144,50 @@ class FastPlan(PlanBase):
         self.plan = Plan(m.t0, m.step, n, len(comps), len(ops_a), len(ops_bc), carr, self.ops_a, self.ops_bc,
                          self.V, len(ext_slot), self.ext_slot, self.ext.ctypes.data_as(_P(ctypes.c_double)),
                          len(prog.rec), self.rec_slot, None, n_guard, 0, nb, self.bound_slot, self.bound_lo,
-                         self.bound_hi)
+                         self.bound_hi, 0, 0)
         self._carr = carr
         self.out_slot = out_slot
         self.source = (f"fast path: {LOOP_SRC.name}, {len(comps)} components ({n_forms} C forms), "
                        f"{len(ops_a)} ops at t_k, "
                        f"{len(ops_bc)} ops per step")
 
-    def execute(self, data: np.ndarray, writer, progress) -> dict:
+    def _load_ext(self, k0: int, k1: int) -> None:
+        """The external samples of steps k0 .. k1-1 for the C loop."""
+        if self.prog.ext_keys:
+            self.ext = np.ascontiguousarray(np.array(self.inputs.samples(k0, k1), dtype=float).T)
+            self.plan.ext = self.ext.ctypes.data_as(_P(ctypes.c_double))
+        self.plan.ext_k0 = k0
+
+    def execute(self, data: np.ndarray | None, writer, progress) -> dict:
+        """Run every step; rows go to ``data`` (the whole run's array, or None: not kept) and ``writer``."""
         m, n = self.m, self.n
-        if data.shape[1] == 0:
-            data = np.zeros((n + 1, 1))
-        buf = np.ascontiguousarray(data)
+        chunk = max(m.chunk, 1) * 8
+        nrec = len(self.prog.rec)
+        whole = data is not None
+        if whole:
+            buf = np.ascontiguousarray(data) if nrec else np.zeros((n + 1, 1))
+        else:   # one chunk's rows at a time (rec_k0 = the chunk's first step)
+            buf = np.empty((min(n, chunk) + 1, max(1, nrec)))
         self.plan.rec = buf.ctypes.data_as(_P(ctypes.c_double))
         run = library().lsffc_fastpath_run
         fail = Fail()
-        chunk = max(m.chunk, 1) * 8
         k, rows = 0, 0
         wall0 = _time.perf_counter()
+
+        def rows_of(r0, r1):   # the rows of steps r0 .. r1-1 (the buffer starts at step rec_k0)
+            base = self.plan.rec_k0
+            return buf[r0 - base: r1 - base, :nrec] if nrec else np.zeros((r1 - r0, 0))
+
         try:
             while True:
                 k1 = min(n, k + chunk)
                 final = 1 if k1 == n else 0
+                self._load_ext(k, k1 + final)
+                if not whole:
+                    self.plan.rec_k0 = k
                 got = run(ctypes.byref(self.plan), k, k1, final, ctypes.byref(fail))
                 if writer is not None and got:
-                    writer.write(m.t0 + m.step * np.arange(rows, rows + got), buf[rows: rows + got, :len(self.prog.rec)]
-                                 if self.prog.rec else np.zeros((got, 0)))
+                    writer.write(m.t0 + m.step * np.arange(rows, rows + got), rows_of(rows, rows + got))
                 rows += got
                 if fail.kind:
                     self._raise(fail)
@@ -184,13 +202,12 @@ class FastPlan(PlanBase):
         except KeyboardInterrupt as exc:
             # Ctrl-C/SIGTERM is taken when the C call returns: the rows it recorded are valid, write them too
             if writer is not None and fail.rows > rows:
-                writer.write(m.t0 + m.step * np.arange(rows, fail.rows), buf[rows: fail.rows, :len(self.prog.rec)]
-                             if self.prog.rec else np.zeros((fail.rows - rows, 0)))
+                writer.write(m.t0 + m.step * np.arange(rows, fail.rows), rows_of(rows, fail.rows))
                 rows = fail.rows
             exc.rows_written = rows
             raise
         finally:
-            if buf is not data and data.shape == buf.shape:
+            if whole and buf is not data and data.shape == buf.shape:
                 data[:] = buf
         wall = _time.perf_counter() - wall0
         return {"wall_s": wall, "us_per_step": 1e6 * wall / n, "fastpath": True}

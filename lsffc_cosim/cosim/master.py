@@ -59,8 +59,10 @@ scheme                 what an input holds over [t_k, t_{k+1}]                  
 * Guards: a NaN/Inf in any exchanged or recorded value, or a value outside ``bounds={"comp.var": (lo, hi)}``,
   stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a native
   slave) raises `RunError` naming component, time and status. In every case the rows up to the failure are in the
-  writer's file and in ``exc.results`` (a `Results`), and every slave is closed (FMU instances and temporary
-  folders freed).
+  writer's file and in ``exc.results`` (a `Results`; None with ``keep=False``), and every slave is closed (FMU
+  instances and temporary folders freed).
+* The time axis is streamed (`inputs.ExternalInputs`: input samples block by block; rows chunk by chunk): with
+  ``keep=False`` a run holds no row and its memory does not grow with ``stop``.
 
 How it runs (one module each): `graph` orders the connection graph (sampled-data resolution, Gauss-Seidel
 stepping order, algebraic loops); `program.Program` turns the configuration into one list of typed per-step
@@ -78,6 +80,7 @@ import numpy as np
 from ..errors import InputError, RunError
 from . import fastpath
 from .graph import feeds, gauss_seidel_order, resolution_order, split_name
+from .inputs import ExternalInputs
 from .program import Program  # noqa: F401  (re-exported: the per-step program of a run)
 from .pyloop import PyLoop
 from .results import CSVWriter, Results
@@ -247,11 +250,15 @@ class Master:
 
     # -- running --------------------------------------------------------------------------------------------
     def run(self, stop: float, inputs: Mapping[str, Any] | None = None, record: Sequence[str] | None = None,
-            writer: Any = None, progress: Any = None, close: bool = True) -> Results:
+            writer: Any = None, progress: Any = None, close: bool = True, keep: bool = True) -> Results:
         """Run from ``t0`` to ``stop``. ``inputs``: ``{"comp.var": f(t) or array sampled at the step}`` for
         inputs not connected; ``record``: variables to record (default: every connected output and every
         driven input); ``writer``: a path (CSV) or an object with ``begin(names)``, ``write(t, rows)``,
-        ``close()``; ``progress``: object with ``update(t_done)``. Returns `Results` (rows at t_0..t_n)."""
+        ``close()``; ``progress``: object with ``update(t_done)``. Returns `Results` (rows at t_0..t_n).
+
+        The time axis is streamed: time points, input samples and rows are produced chunk by chunk, so with
+        ``keep=False`` (the rows go to ``writer`` only; the returned `Results` holds none, only ``stats``, and a
+        failure's ``exc.results`` is None) the memory a run needs does not grow with ``stop``."""
         h, t0 = self.step, self.t0
         if not (isinstance(stop, (int, float)) and math.isfinite(stop) and stop > t0):
             raise InputError(f"stop time must be a number > t0 = {t0}, got {stop!r}")
@@ -259,6 +266,7 @@ class Master:
         if n < 1 or abs(t0 + n * h - stop) > 1e-9 * max(1.0, abs(stop)):
             raise InputError(f"stop - t0 = {stop - t0} is not a whole number of steps of {h}")
         ext = self._external(inputs or {}, n)
+        ext.check()
         rec = self._record_list(record, ext)
         if isinstance(writer, (str, Path)):
             writer = CSVWriter(writer)
@@ -292,14 +300,17 @@ class Master:
             self.loop_source_ = plan.source
             if writer is not None:
                 writer.begin(rec)
-            data = np.empty((n + 1, len(rec)))
+            data = np.empty((n + 1, len(rec))) if keep else None
             try:
                 stats.update(plan.execute(data, writer, progress))
             except (RunError, KeyboardInterrupt) as exc:
                 # the rows before the failure, also in memory: exc.results
                 rows = getattr(exc, "rows_written", 0) or 0
-                exc.results = Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats)
+                exc.results = None if data is None else \
+                    Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats)
                 raise
+            if data is None:
+                return Results(np.empty(0), rec, np.empty((0, len(rec))), stats)
             return Results(t0 + h * np.arange(n + 1), rec, data, stats)
         finally:
             if writer is not None:
@@ -314,9 +325,9 @@ class Master:
                     except Exception:
                         pass
 
-    def _external(self, inputs: Mapping[str, Any], n: int) -> dict[tuple[str, str], list[float]]:
-        times = self.t0 + self.step * np.arange(n + 1)
-        out = {}
+    def _external(self, inputs: Mapping[str, Any], n: int) -> ExternalInputs:
+        """The external inputs, checked against the components (their samples come block by block)."""
+        sources = {}
         for ref, src in inputs.items():
             c, v = split_name(ref, "inputs: ")
             if c not in self.slaves:
@@ -328,20 +339,7 @@ class Master:
                 raise InputError(f"inputs: {ref} is already connected to {'.'.join(self.driven[(c, v)])}")
             if _type(s, v) != "Real":
                 raise InputError(f"inputs: {ref} is {_type(s, v)}; only Real inputs can be driven")
-            if callable(src):
-                vals = None
-                try:
-                    y = np.asarray(src(times), dtype=float)
-                    if y.shape == times.shape:
-                        vals = y
-                except Exception:
-                    vals = None
-                if vals is None:
-                    try:
-                        vals = np.array([float(src(float(t))) for t in times])
-                    except Exception as exc:
-                        raise InputError(f"inputs: {ref}: the function failed: {exc}") from None
-            else:
+            if not callable(src):
                 try:
                     vals = np.asarray(src, dtype=float).ravel()
                 except (TypeError, ValueError):
@@ -350,12 +348,9 @@ class Master:
                     vals = np.append(vals, vals[-1])
                 elif len(vals) < n + 1:
                     raise InputError(f"inputs: {ref}: {len(vals)} samples, need {n + 1} (one per step)")
-                vals = vals[: n + 1]
-            if not np.all(np.isfinite(vals)):
-                k = int(np.argmin(np.isfinite(vals)))
-                raise InputError(f"inputs: {ref}: non-finite value at t={times[k]:.9g} s")
-            out[(c, v)] = vals.tolist()
-        return out
+                src = vals[: n + 1]
+            sources[(c, v)] = (ref, src)
+        return ExternalInputs(self.t0, self.step, n, sources)
 
     def _record_list(self, record, ext) -> list[str]:
         if record is None:

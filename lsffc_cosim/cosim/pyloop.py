@@ -3,8 +3,10 @@
 Each exchanged value is one assignment between preallocated buffers (ctypes arrays for FMUs, ``slave.values``
 read directly for native slaves where that is exact); an FMU whose outputs nobody reads between its set and its
 step costs one FFI call per step (set + doStep + get in a compiled helper), a feedthrough FMU at t_k one more
-(set + get). Recorded rows go to a list of tuples flushed every ``chunk`` steps into the results array and the
-writer (CSV, flushed). The generated source is ``PyLoop.source`` (``Master.loop_source_`` after a run).
+(set + get). Recorded rows go to a list of tuples flushed every ``chunk`` steps into the results array (when the
+run keeps one) and the writer (CSV, flushed); each chunk's external input samples are handed to the loop with it
+(`inputs.ExternalInputs`: the time axis is never held whole). The generated source is ``PyLoop.source``
+(``Master.loop_source_`` after a run).
 """
 from __future__ import annotations
 
@@ -41,8 +43,7 @@ class PyLoop(PlanBase):
                      and live_values(m.slaves[c])}
         for c in comps:
             self._bind(c, m.slaves[c])
-        for j, key in enumerate(prog.ext_keys):
-            ns[f"X{j}"] = ext[key]
+        self.ext = ext
         for j, x in enumerate(prog.extrapolated):
             buf, idx = ((m.slaves[x.comp].values, prog.outs[x.comp][x.index]) if x.comp in self.live
                         else (ns[f"ob{cid[x.comp]}"], x.index))
@@ -65,9 +66,13 @@ class PyLoop(PlanBase):
             ns["_pace"] = self._pace
             pace = ["_pace(k + 1)"]
         body = A + R + B + C + G + pace
-        src = ["def _loop(k0, k1, rec):", "    for k in range(k0, k1):", "        t = t0 + k * h"]
+        # the external samples of the chunk come in XS (one list per input, from `inputs.ExternalInputs`)
+        xs = [f"x{j}" for j in range(len(prog.ext_keys))]
+        steps = "zip(range(k0, k1), *XS)" if xs else "range(k0, k1)"
+        src = ["def _loop(k0, k1, rec, XS):", f"    for {', '.join(['k'] + xs)} in {steps}:", "        t = t0 + k * h"]
         src += ["        " + x for x in body]
-        src += ["", "def _final(k, rec):", "    t = t0 + k * h"]
+        src += ["", "def _final(k, rec, XS):", "    t = t0 + k * h"]
+        src += [f"    {x} = XS[{j}][0]" for j, x in enumerate(xs)]
         src += ["    " + x for x in A + R]
         self.source = "\n".join(src) + "\n"
         exec(compile(self.source, "<lsffc_cosim master loop>", "exec"), ns)
@@ -106,7 +111,7 @@ class PyLoop(PlanBase):
 
     def src_expr(self, src) -> str:
         if isinstance(src, Ext):
-            return f"X{src.j}[k]"
+            return f"x{src.j}"
         if isinstance(src, Extrap):
             return f"EX{src.j}(k + 1, t + h)" if self.prog.extrapolated[src.j].at_end else f"EX{src.j}(k, t)"
         return self.out_expr(src.comp, src.index)
@@ -195,8 +200,9 @@ class PyLoop(PlanBase):
         if not rows:
             return
         m, data, start = self.m, self._data, self._flushed
-        block = np.array(rows, dtype=float).reshape(len(rows), data.shape[1])
-        data[start: start + len(rows)] = block
+        block = np.array(rows, dtype=float).reshape(len(rows), len(self.prog.rec))
+        if data is not None:
+            data[start: start + len(rows)] = block
         if self._writer is not None:
             self._writer.write(m.t0 + m.step * np.arange(start, start + len(rows)), block)
         self._flushed += len(rows)
@@ -217,8 +223,9 @@ class PyLoop(PlanBase):
             pass
 
     # execution ----------------------------------------------------------------------------------------------
-    def execute(self, data: np.ndarray, writer, progress) -> dict:
-        m, n = self.m, self.n
+    def execute(self, data: np.ndarray | None, writer, progress) -> dict:
+        """Run every step; rows go to ``data`` (the whole run's array, or None: not kept) and ``writer``."""
+        m, n, ext = self.m, self.n, self.ext
         chunk = m.chunk
         if m.realtime:
             chunk = max(1, min(chunk, int(0.1 * m.realtime / m.step)))
@@ -233,12 +240,12 @@ class PyLoop(PlanBase):
         try:
             while k < n:
                 k1 = min(n, k + chunk)
-                self._loop(k, k1, rows.append)
+                self._loop(k, k1, rows.append, ext.samples(k, k1))
                 k = k1
                 self._flush()
                 if progress is not None:
                     progress.update(k * m.step)
-            self._final(n, rows.append)
+            self._final(n, rows.append, ext.samples(n, n + 1))
             self._flush()
         except BaseException as exc:
             # rows recorded before the failing step are valid: keep them (data and file)

@@ -1,4 +1,5 @@
-"""Results of a run: in-memory arrays (`Results`) and the streaming CSV writer (`CSVWriter`).
+"""Results of a run: in-memory arrays (`Results`), the streaming CSV writer (`CSVWriter`) and a writer that
+summarizes what passes through it (`Extremes`).
 
 The CSV has a header ``time,comp.var,...`` and one row per communication point; values are written with
 ``repr`` (shortest round-trip form, so reading the file back gives the same doubles). The writer flushes after
@@ -90,6 +91,43 @@ class CSVWriter:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
+
+
+class Extremes:
+    """A writer that hands every row on to ``writer`` and keeps each column's min, max and last value: the
+    summary of a run whose rows are not kept in memory (``variables()``, the names given to ``begin``)."""
+
+    def __init__(self, writer):
+        self.writer = writer
+        self.names: list[str] = []
+        self._lo = self._hi = self._last = None
+
+    @property
+    def rows(self) -> int:
+        return self.writer.rows
+
+    def begin(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        self.writer.begin(names)
+
+    def write(self, t: np.ndarray, rows: np.ndarray) -> None:
+        self.writer.write(t, rows)       # first: rows that did not reach the file are not summarized
+        if len(t) == 0 or not self.names:
+            return
+        lo, hi = rows.min(axis=0), rows.max(axis=0)
+        self._lo = lo if self._lo is None else np.minimum(self._lo, lo)
+        self._hi = hi if self._hi is None else np.maximum(self._hi, hi)
+        self._last = rows[-1].copy()
+
+    def close(self) -> None:
+        self.writer.close()
+
+    def variables(self) -> dict[str, dict[str, float]]:
+        """``{name: {"min", "max", "final"}}`` over the rows written so far (empty before the first)."""
+        if self._last is None:
+            return {}
+        return {n: {"min": float(self._lo[i]), "max": float(self._hi[i]), "final": float(self._last[i])}
+                for i, n in enumerate(self.names)}
 
 
 def read_results_csv(path: str | Path) -> Results:

@@ -4,14 +4,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
-
 from ..atomic import write_json
 from ..errors import InputError, RunError
 from ..memory import check_fits
 from ..outdir import BAD_INPUT, error_text, finish_now, mark, status_of
 from ..progress import Progress
-from .results import CSVWriter
+from .results import CSVWriter, Extremes
 from .scenario import Scenario
 from .watchdog import Watchdog
 
@@ -24,7 +22,8 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
     the summary says why) and, with ``step_timeout`` (s of wall-clock time per communication step; every step is
     then flushed), ends the run as failed."""
     out = Path(out_dir)
-    check_memory(scn)
+    if plot:
+        check_memory(scn)
     out.mkdir(parents=True, exist_ok=True)
     if step_timeout is not None and not (math.isfinite(step_timeout) and step_timeout > 0):
         raise InputError(f"step timeout must be a number of seconds > 0, got {step_timeout!r}")
@@ -43,14 +42,16 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
 
     summary = {"scenario": str(scn.path), "step": scn.step, "stop": scn.stop, "algorithm": scn.algorithm,
                "results": str(csv_path)}
-    writer = CSVWriter(csv_path)
+    # the rows stream to results.csv; only a plot needs them all in memory
+    writer = Extremes(CSVWriter(csv_path))
 
     def on_hang(status: str, message: str) -> None:
         finish_now(out, status, message, **summary, rows_written=writer.rows)
 
     try:
         with Watchdog(on_hang, step_timeout) as dog:
-            res = master.run(scn.stop, inputs=scn.inputs(), record=scn.record, writer=writer, progress=_P())
+            res = master.run(scn.stop, inputs=scn.inputs(), record=scn.record, writer=writer, progress=_P(),
+                             keep=plot)
     except (RunError, KeyboardInterrupt, OSError) as exc:
         bar.close(status_of(exc))
         summary.update(status=status_of(exc), error=error_text(exc), rows_written=writer.rows)
@@ -66,8 +67,7 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
     for k in ("order", "overruns", "max_lateness_s", "realtime_factor", "loop_iterations_max"):
         if k in st:
             summary[k] = st[k]
-    summary["variables"] = {n: {"min": float(np.min(res[n])), "max": float(np.max(res[n])),
-                                "final": float(res[n][-1])} for n in res.names}
+    summary["variables"] = writer.variables()
     write_json(out / "summary.json", summary)
     if plot:
         summary["plot"] = str(plot_results(res, out / "results.png", title=scn.path.name,
@@ -77,15 +77,16 @@ def run_scenario(scn: Scenario, out_dir: str | Path, plot: bool = False, progres
 
 
 def check_memory(scn: Scenario) -> None:
-    """Refuse a run whose in-memory results and inputs would not fit into the memory available now: better a
-    message naming the stop time than a MemoryError, or the machine swapping, before the first step. The master
-    keeps every recorded variable (a double per step, and the time axis) and every input over the whole time grid
-    (its samples as an array and as a list of Python floats: about 56 bytes a step)."""
+    """Refuse a ``--plot`` run whose rows would not fit into the memory available now: better a message naming
+    the option and the stop time than a MemoryError, or the machine swapping, before the first step. A plot needs
+    every recorded variable (a double per step) and the time axis in memory; without ``--plot`` the rows only
+    stream to results.csv."""
     n = int(round((scn.stop - scn.t0) / scn.step)) + 1
     recorded = len(scn.record) if scn.record is not None else len(scn.connections) + len(scn.input_specs)
-    need = n * (8 * (1 + recorded) + 56 * len(scn.input_specs))
-    check_fits(need, f"{scn.path}: {n - 1} steps (stop {scn.stop:g} s at step {scn.step:g} s; choose an earlier "
-                     "stop or a larger step): keeping the results and inputs in memory")
+    need = n * 8 * (1 + recorded)
+    check_fits(need, f"{scn.path}: --plot of {n - 1} steps (stop {scn.stop:g} s at step {scn.step:g} s; run "
+                     "without --plot, results.csv streams, or choose an earlier stop or a larger step): keeping "
+                     "the results in memory")
 
 
 def variable_units(slaves: dict, connections=()) -> dict[str, str]:
