@@ -448,8 +448,16 @@ def test_fault(case, tmp_path, capsys, monkeypatch):
 
 
 # ------------------------------------------------------------------------- signals, disk limits, processes
+def terminal_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def cli(*argv, **kw) -> subprocess.Popen:
+    """The CLI as a subprocess, with SIGINT at its default as under a terminal (``preexec_fn`` overrides): a test
+    run started in the background of a non-interactive shell (as CI may be) has SIGINT ignored, which children
+    inherit and the CLI keeps (see test_an_inherited_ignored_sigint_stays_ignored)."""
     env = {**os.environ, **kw.pop("env", {})}
+    kw.setdefault("preexec_fn", terminal_sigint)
     return subprocess.Popen([sys.executable, "-m", "lsffc_cosim.cli.main", *argv], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
@@ -581,23 +589,18 @@ def _processes_with(marker: str) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("how", ["sigterm-to-master", pytest.param("ctrl-c-to-group", marks=pytest.mark.xfail(
-    reason="known defect (issue 15): in two clean-clone .ci/run runs the group's SIGINT was not taken by the "
-           "hybrid --trials master (the run went on to its end); it passes in a developer checkout; not explained "
-           "yet", strict=False))])
+@pytest.mark.parametrize("how", ["sigterm-to-master", "ctrl-c-to-group"])
 def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
     """SIGTERM to the master (a scheduler) or SIGINT to the process group (Ctrl-C) during `hybrid --trials`:
     every worker process and the resource tracker end, the summary keeps the finished trials and its status."""
     marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
     key, value = marker.split("=")
     out = tmp_path / "h"
-    # enough trials that the run cannot end between the first finished trial and the signal on an idle machine
-    # a terminal's Ctrl-C reaches a program whose SIGINT is at its default; a test run started in the background
-    # of a non-interactive shell (as CI may be) inherits SIGINT ignored, and Python keeps an ignored SIGINT
-    # ignored, as it should: give the child the terminal's disposition
+    # enough trials that the run cannot end between the first finished trial and the signal on an idle machine;
+    # cli() gives the child a terminal's SIGINT (CI's background shell would have it ignored: then the trials
+    # went on to their end, while `run` took the SIGINT; both now keep an inherited ignored SIGINT ignored)
     p = cli("hybrid", "--controller", "sample", "--duration", "6.5", "--trials", "200", "--workers", "2",
-            "--out", str(out), "--quiet", env={key: value}, start_new_session=True,
-            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+            "--out", str(out), "--quiet", env={key: value}, start_new_session=True)
     wait_for(lambda: _has_rows(out / "trials.jsonl", 0), timeout=300)
     if how == "sigterm-to-master":
         p.send_signal(signal.SIGTERM)
@@ -611,6 +614,23 @@ def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
     assert s["status"] == ("terminated" if how == "sigterm-to-master" else "interrupted")
     done = (out / "trials.jsonl").read_text().splitlines()
     assert 1 <= len(s["trials"]) <= len(done) < 200
+
+
+def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
+    """Started with SIGINT ignored (the background of a script: `lsffc-cosim run ... &`), a run keeps ignoring
+    it, as the shell asked, like the rest of the CLI; SIGTERM still stops it with every row kept."""
+    scn = scenario(tmp_path, stop=60, sim="realtime = 1.0")
+    p = cli("run", str(scn), "--out", str(tmp_path / "o"), "--quiet",
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    wait_for(lambda: _has_rows(tmp_path / "o" / "results.csv", 150))
+    p.send_signal(signal.SIGINT)
+    with pytest.raises(subprocess.TimeoutExpired):      # a paced 60 s run: still running 1 s after the SIGINT
+        p.wait(timeout=1.0)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    s = summary(tmp_path / "o")
+    assert s["status"] == "terminated" and len(csv_rows(tmp_path / "o" / "results.csv")) == s["rows_written"]
 
 
 @pytest.mark.slow

@@ -11,6 +11,10 @@ main thread inside C, where Python never runs its signal handlers, so Ctrl-C and
 - with ``step_timeout``, no ``dog.beat()`` for that many seconds of wall-clock time ends the run the same way with
   status ``failed`` and exit code 1 (the caller beats once per flushed chunk and sets the chunk to one step).
 
+An inherited ignored SIGINT stays ignored (a program started in the background of a script, ``cmd &``, gets
+SIGINT ignored from the shell so that a Ctrl-C meant for the script's foreground does not reach it; Python then
+installs no KeyboardInterrupt handler, and neither does the watchdog): such a run is stopped with SIGTERM.
+
 A crash of native code (SIGSEGV) is not caught: no handler can safely continue in a process whose memory a
 component may have corrupted.
 """
@@ -57,8 +61,10 @@ class Watchdog:
         self._r, self._w = os.pipe()
         os.set_blocking(self._w, False)
         os.set_blocking(self._r, False)
+        sigint = signal.getsignal(signal.SIGINT)
         self._saved = (signal.set_wakeup_fd(self._w, warn_on_full_buffer=False),
-                       signal.signal(signal.SIGINT, self._handler), signal.signal(signal.SIGTERM, self._handler))
+                       sigint if sigint == signal.SIG_IGN else signal.signal(signal.SIGINT, self._handler),
+                       signal.signal(signal.SIGTERM, self._handler))
         self._thread = threading.Thread(target=self._watch, name="lsffc-watchdog", daemon=True)
         self._thread.start()
         return self
