@@ -616,6 +616,38 @@ def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
     assert 1 <= len(s["trials"]) <= len(done) < 200
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["sigterm-to-master", "ctrl-c-to-group"])
+def test_hybrid_trials_on_dask_cancel_their_futures(tmp_path, how):
+    """`hybrid --trials --scheduler` on a Dask LocalCluster that outlives the run: SIGTERM or Ctrl-C ends the
+    master with the finished trials in the summary and its status, and the cluster is left with no task of the
+    run, queued or running (the futures are cancelled, not left to compute trials nobody collects)."""
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "h"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        scheduler = cluster.scheduler
+        p = cli("hybrid", "--controller", "sample", "--duration", "6.5", "--trials", "60",
+                "--scheduler", cluster.scheduler_address, "--out", str(out), "--quiet", start_new_session=True)
+        wait_for(lambda: _has_rows(out / "trials.jsonl", 0) or p.poll() is not None, timeout=300)
+        assert p.poll() is None, p.communicate()[1]
+        assert scheduler.tasks, "the run's trials are on the cluster"
+        if how == "sigterm-to-master":
+            p.send_signal(signal.SIGTERM)
+        else:
+            os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == (143 if how == "sigterm-to-master" else 130), err
+        assert "Traceback" not in err
+        # a trial already running in a worker thread cannot be stopped inside; it ends within one trial's time
+        wait_for(lambda: not scheduler.tasks and not any(w.state.executing_count
+                                                         for w in cluster.workers.values()), timeout=60)
+    s = summary(out)
+    assert s["status"] == ("terminated" if how == "sigterm-to-master" else "interrupted")
+    done = (out / "trials.jsonl").read_text().splitlines()
+    assert 1 <= len(s["trials"]) <= len(done) < 60
+
+
 def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
     """Started with SIGINT ignored (the background of a script: `lsffc-cosim run ... &`), a run keeps ignoring
     it, as the shell asked, like the rest of the CLI; SIGTERM still stops it with every row kept."""
