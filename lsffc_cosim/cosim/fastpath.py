@@ -21,8 +21,9 @@ import numpy as np
 
 from ..errors import InputError, RunError
 from .cloop import LOOP_SRC, Comp, Fail, Op, Plan, addr, library
-from .failures import divergence_error, status_error
+from .failures import divergence_error, keep_rows, status_error
 from .fmu_slave import FMUSlave
+from .inputs import ExternalInputs
 from .program import Exchange, Ext, In, PlanBase, Pull, Push, Set, Step, Sync
 
 OP = {Set: 1, Push: 2, Pull: 3, Step: 4, Sync: 5, Exchange: 6}
@@ -49,7 +50,7 @@ def unsupported(m) -> str | None:
     for name, s in m.slaves.items():
         if not isinstance(s, FMUSlave):
             if not getattr(s, "c_kind", None):
-                return f"component {name!r} is a native Python slave ({type(s).__name__}) without a C form"
+                return f"component {name!r} is a Python slave ({type(s).__name__}) without a C form"
             why = s.c_form_check(m.step) if hasattr(s, "c_form_check") else None
             if why:
                 return f"component {name!r} ({type(s).__name__}) has no C form here: {why}"
@@ -70,7 +71,7 @@ def unsupported(m) -> str | None:
 class FastPlan(PlanBase):
     """C execution of a `Program` (same interface as the Python loop: ``source``, ``execute``)."""
 
-    def __init__(self, m, ext: dict, rec: list[str], n: int):
+    def __init__(self, m, ext: ExternalInputs, rec: list[str], n: int):
         super().__init__(m, ext, rec, n)
         prog, comps, cid = self.prog, self.comps, self.cid
         # slot layout: published outputs (contiguous per component), input buffers, external inputs
@@ -154,7 +155,7 @@ class FastPlan(PlanBase):
     def _load_ext(self, k0: int, k1: int) -> None:
         """The external samples of steps k0 .. k1-1 for the C loop."""
         if self.prog.ext_keys:
-            self.ext = np.ascontiguousarray(np.array(self.inputs.samples(k0, k1), dtype=float).T)
+            self.ext = np.ascontiguousarray(np.asarray(self.inputs.samples(k0, k1), dtype=np.float64).T)
             self.plan.ext = self.ext.ctypes.data_as(_P(ctypes.c_double))
         self.plan.ext_k0 = k0
 
@@ -197,17 +198,17 @@ class FastPlan(PlanBase):
                 if final:
                     break
         except RunError as exc:
-            exc.rows_written = rows
+            keep_rows(exc, rows)
             raise
         except KeyboardInterrupt as exc:
             # Ctrl-C/SIGTERM is taken when the C call returns: the rows it recorded are valid, write them too
             if writer is not None and fail.rows > rows:
                 writer.write(m.t0 + m.step * np.arange(rows, fail.rows), rows_of(rows, fail.rows))
                 rows = fail.rows
-            exc.rows_written = rows
+            keep_rows(exc, rows)
             raise
         finally:
-            if whole and buf is not data and data.shape == buf.shape:
+            if data is not None and buf is not data and data.shape == buf.shape:
                 data[:] = buf
         wall = _time.perf_counter() - wall0
         return {"wall_s": wall, "us_per_step": 1e6 * wall / n, "fastpath": True}

@@ -1,4 +1,4 @@
-"""The co-simulation master: steps slaves (FMUs and native) at a fixed communication step.
+"""The co-simulation master: steps slaves (FMUs and Python slaves) at a fixed communication step.
 
 Example::
 
@@ -57,7 +57,7 @@ scheme                 what an input holds over [t_k, t_{k+1}]                  
   component has a native form: a C FMU (FMI 2.0 or 3.0), or a Python slave with a C form (`cform`); identical
   results.
 * Guards: a NaN/Inf in any exchanged or recorded value, or a value outside ``bounds={"comp.var": (lo, hi)}``,
-  stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a native
+  stops the run with `RunError`. A component failure (FMU status Discard/Error/Fatal, an exception in a Python
   slave) raises `RunError` naming component, time and status. In every case the rows up to the failure are in the
   writer's file and in ``exc.results`` (a `Results`; None with ``keep=False``), and every slave is closed (FMU
   instances and temporary folders freed).
@@ -73,7 +73,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Protocol, Sequence, TypeGuard
 
 import numpy as np
 
@@ -306,8 +306,8 @@ class Master:
             except (RunError, KeyboardInterrupt) as exc:
                 # the rows before the failure, also in memory: exc.results
                 rows = getattr(exc, "rows_written", 0) or 0
-                exc.results = None if data is None else \
-                    Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats)
+                setattr(exc, "results", None if data is None else
+                        Results(t0 + h * np.arange(rows), rec, data[:rows].copy(), stats))
                 raise
             if data is None:
                 return Results(np.empty(0), rec, np.empty((0, len(rec))), stats)
@@ -380,7 +380,13 @@ class Master:
         return names
 
 
-def _accepts_stop(s) -> bool:
+class _StopAware(Protocol):
+    """A slave whose ``setup`` also takes the run's stop time (e.g. to size its buffers)."""
+
+    def setup(self, t0: float, stop: float) -> None: ...
+
+
+def _accepts_stop(s: Slave) -> TypeGuard[_StopAware]:
     import inspect
     try:
         return "stop" in inspect.signature(s.setup).parameters

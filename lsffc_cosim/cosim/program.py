@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .graph import feeds, resolution_order, split_name
+from .inputs import ExternalInputs
 from .slave import Slave
 
 
@@ -124,7 +125,7 @@ class Program:
     """The program of one run of the validated master ``m`` (its slaves, connections ``driven``, ``algorithm``,
     ``order_``, ``rates``, ``bounds`` and extrapolation), external inputs ``ext`` and recorded names ``rec``."""
 
-    def __init__(self, m: Any, ext: dict, rec: list[str]):
+    def __init__(self, m: Any, ext: ExternalInputs, rec: list[str]):
         comps = list(m.slaves)
         self.comps = comps
         self.slaves = m.slaves
@@ -278,7 +279,7 @@ def merge_pushes(ops: list[Op]) -> list[Op]:
 def fuse(prog: Program) -> None:
     """A component whose outputs nobody reads while its inputs are resolved (no pull of it in A, not in a loop)
     gets its set call moved next to its step: `Sync` = set inputs, step, get outputs (one FFI call for an FMU).
-    A native slave whose published outputs all have feedthrough and that is set again before anyone reads it
+    A Python slave whose published outputs all have feedthrough and that is set again before anyone reads it
     steps without the (wasted) post-step refresh (``deferred``). A push directly followed by a pull of the same
     component becomes one `Exchange`. Same values, same order of effects on every component."""
     in_loop = prog.in_loop()
@@ -304,7 +305,7 @@ def fuse(prog: Program) -> None:
 
 
 def plain_step(s) -> bool:
-    """A native slave with the base class's step/set (so `Slave.step_deferred` is equivalent to step)."""
+    """A Python slave with the base class's step/set (so `Slave.step_deferred` is equivalent to step)."""
     cls = type(s)
     return isinstance(s, Slave) and not hasattr(s, "bind_step") and cls.step is Slave.step and \
         cls.set is Slave.set and hasattr(s, "step_deferred")
@@ -313,7 +314,7 @@ def plain_step(s) -> bool:
 class PlanBase:
     """What both executions of a run (Python `pyloop.PyLoop`, C `fastpath.FastPlan`) start from."""
 
-    def __init__(self, m: Any, ext: dict, rec: list[str], n: int):
+    def __init__(self, m: Any, ext: ExternalInputs, rec: list[str], n: int):
         self.m, self.n = m, n
         self.prog = Program(m, ext, rec)
         self.comps = self.prog.comps

@@ -1,7 +1,7 @@
 """The Python execution of a `program.Program`: straight-line code generated from the ops, run by `PyLoop`.
 
 Each exchanged value is one assignment between preallocated buffers (ctypes arrays for FMUs, ``slave.values``
-read directly for native slaves where that is exact); an FMU whose outputs nobody reads between its set and its
+read directly for Python slaves where that is exact); an FMU whose outputs nobody reads between its set and its
 step costs one FFI call per step (set + doStep + get in a compiled helper), a feedthrough FMU at t_k one more
 (set + get). Recorded rows go to a list of tuples flushed every ``chunk`` steps into the results array (when the
 run keeps one) and the writer (CSV, flushed); each chunk's external input samples are handed to the loop with it
@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import RunError
-from .failures import component_error, divergence_error, status_error
+from .failures import component_error, divergence_error, keep_rows, status_error
+from .inputs import ExternalInputs
 from .program import Exchange, Ext, Extrap, In, Loop, PlanBase, Pull, Push, Set, Step, Sync
 from .slave import Slave
 
@@ -28,14 +29,14 @@ SYNC_ROLES = {1: "set", 2: "step", 3: "get"}  # the compiled helpers' "which" pa
 class PyLoop(PlanBase):
     """Buffers, the generated loop source (``source``), chunked recording (``execute``)."""
 
-    def __init__(self, m: Any, ext: dict, rec: list[str], n: int):
+    def __init__(self, m: Any, ext: ExternalInputs, rec: list[str], n: int):
         super().__init__(m, ext, rec, n)
         prog, comps, cid = self.prog, self.comps, self.cid
         ns: dict[str, Any] = {"t0": m.t0, "h": m.step, "n": n, "_fault": self._fault, "_status": self._status,
                               "_diverged": self._diverged, "_sync_status": self._sync_status}
         self.ns = ns
         self.bufs: dict[str, tuple] = {}
-        # native slaves whose published outputs always sit in slave.values (base-class get, or declared
+        # Python slaves whose published outputs always sit in slave.values (base-class get, or declared
         # live_values): read there directly, no pull. Not under Jacobi or multirate, where a consumer must see
         # the values as they were read (a snapshot), nor inside iterated loops.
         in_loop = prog.in_loop()
@@ -252,10 +253,7 @@ class PyLoop(PlanBase):
             try:
                 self._flush()
             finally:
-                try:
-                    exc.rows_written = self._flushed
-                except AttributeError:
-                    pass
+                keep_rows(exc, self._flushed)
             raise
         wall = _time.perf_counter() - wall0
         stats = {"wall_s": wall, "us_per_step": 1e6 * wall / n}
@@ -306,7 +304,7 @@ class LoopBlock:
     def __init__(self, plan: PyLoop, block):
         m, prog = plan.m, plan.prog
         self.m = m
-        self.comps = []
+        self.comps: list[str] = []
         for _, c, _ in block:
             if c not in self.comps:
                 self.comps.append(c)

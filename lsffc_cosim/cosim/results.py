@@ -11,10 +11,11 @@ import csv
 import io
 import os
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
+from ..csvtable import read_csv
 from ..errors import InputError
 
 
@@ -58,7 +59,7 @@ class CSVWriter:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self._fd = None
+        self._fd: int | None = None  # open between begin() and close()
         self._size = 0
         self.rows = 0
 
@@ -70,13 +71,16 @@ class CSVWriter:
         self._append(buf.getvalue().encode())
 
     def _append(self, data: bytes) -> None:
+        fd = self._fd
+        if fd is None:
+            raise RuntimeError(f"CSVWriter({self.path}): write before begin() or after close()")
         done = 0
         try:
             while done < len(data):
-                done += os.write(self._fd, data[done:])
+                done += os.write(fd, data[done:])
         except BaseException:
-            os.ftruncate(self._fd, self._size)
-            os.lseek(self._fd, self._size, os.SEEK_SET)
+            os.ftruncate(fd, self._size)
+            os.lseek(fd, self._size, os.SEEK_SET)
             raise
         self._size += len(data)
 
@@ -97,7 +101,7 @@ class Extremes:
     """A writer that hands every row on to ``writer`` and keeps each column's min, max and last value: the
     summary of a run whose rows are not kept in memory (``variables()``, the names given to ``begin``)."""
 
-    def __init__(self, writer):
+    def __init__(self, writer: Any) -> None:
         self.writer = writer
         self.names: list[str] = []
         self._lo = self._hi = self._last = None
@@ -132,12 +136,8 @@ class Extremes:
 
 def read_results_csv(path: str | Path) -> Results:
     """Read a results CSV written by `CSVWriter` back into `Results`."""
-    path = Path(path)
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh), None)
-    if not header or header[0] != "time":
-        raise InputError(f"{path}: not a results file (first column must be 'time')")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.size == 0:
-        data = np.zeros((0, len(header)))
-    return Results(data[:, 0].copy(), header[1:], data[:, 1:].copy())
+    table = read_csv(path, what="results file", strict=True)
+    if table.names[0] != "time":
+        raise InputError(f"{table.path}: not a results file (first column must be 'time')")
+    data = table.numbers(finite=False)  # a diverged run's last rows may hold inf/NaN
+    return Results(data[:, 0].copy(), table.names[1:], data[:, 1:].copy())
