@@ -323,10 +323,12 @@ def bad_ssv(s):
                                          "</ssd:ParameterBindings><ssd:Connectors>", 1)
 
 
-def fmu_status(status, fast=False):
+def fmu_status(status, fast=False, isolate=False):
+    """The test FMU's fmi2DoStep returns ``status`` from t = 0.1 s (-1: never returns, -2: segfaults)."""
     def make(tmp):
         scn = scenario(tmp, params=f"parameters = {{ fail_time = 0.1, fail_status = {status} }}")
-        return ["run", str(scn), "--out", str(tmp / "o"), "--quiet", *(["--fastpath"] if fast else [])]
+        return ["run", str(scn), "--out", str(tmp / "o"), "--quiet", *(["--fastpath"] if fast else []),
+                *(["--isolate"] if isolate else [])]
     return make
 
 
@@ -372,6 +374,13 @@ CASES = [
          failed_with_rows_before),
     Case("fmu-status-99-fastpath", fmu_status(99, fast=True), 1, "a status outside the standard (99)",
          failed_with_rows_before),
+    # 6. a misbehaving FMU run with --isolate: a segfault fails the run, the rows before it kept
+    Case("fmu-segfault-isolated", fmu_status(-2, isolate=True), 1, "process ended during step (killed by SIGSEGV)",
+         failed_with_rows_before),
+    Case("fmu-status-99-isolated", fmu_status(99, isolate=True), 1, "a status outside the standard (99)",
+         failed_with_rows_before),
+    Case("isolate-and-fastpath", fmu_status(3, fast=True, isolate=True), 2, "runs in a process of its own",
+         nothing_written),
     Case("fmu-status-negative", fmu_status(-7), 1, "a status outside the standard (-7)", failed_with_rows_before),
     Case("fmu-status-negative-fastpath", fmu_status(-7, fast=True), 1, "a status outside the standard (-7)",
          failed_with_rows_before),
@@ -646,6 +655,21 @@ def test_hybrid_trials_on_dask_cancel_their_futures(tmp_path, how):
     assert s["status"] == ("terminated" if how == "sigterm-to-master" else "interrupted")
     done = (out / "trials.jsonl").read_text().splitlines()
     assert 1 <= len(s["trials"]) <= len(done) < 60
+
+
+def test_isolated_fmus_give_the_in_process_rows(tmp_path):
+    """`run --isolate` (each FMU in a process of its own) writes the rows the in-process run writes, bit for bit,
+    and leaves no child process behind."""
+    marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
+    key, value = marker.split("=")
+    scn = scenario(tmp_path, stop=2.0)
+    for out, extra in (("iso", ["--isolate"]), ("inproc", [])):
+        p = cli("run", str(scn), "--out", str(tmp_path / out), "--quiet", *extra, env={key: value})
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    assert (tmp_path / "iso" / "results.csv").read_bytes() == (tmp_path / "inproc" / "results.csv").read_bytes()
+    assert summary(tmp_path / "iso")["variables"] == summary(tmp_path / "inproc")["variables"]
+    assert not _processes_with(marker)
 
 
 def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):

@@ -66,6 +66,10 @@ def register(subparsers) -> None:
     p.add_argument("--step-timeout", type=float, metavar="S",
                    help="fail the run when one communication step takes more than S s of wall-clock time (a hung "
                         "FMU); every step is then flushed to results.csv")
+    p.add_argument("--isolate", action="store_true",
+                   help="run every FMU in a process of its own (FMUs you do not trust): a crash of its native code "
+                        "(a segmentation fault) then fails the run (exit 1) with every row before it kept, "
+                        "instead of killing lsffc-cosim; slower (a round trip per call), no fast path")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=run_command)
 
@@ -89,6 +93,8 @@ def run_command(args) -> int:
         scn.options["realtime"] = args.realtime
     if args.fastpath is not None:
         scn.options["fastpath"] = args.fastpath
+    if args.isolate:
+        scn.options["isolate"] = True
     summary = run_scenario(scn, args.out, plot=args.plot, progress=not args.quiet, step_timeout=args.step_timeout)
     print(summary_text(summary))
     return 0

@@ -48,6 +48,8 @@ def is_native_fmu(path: str | Path) -> bool:
 def unsupported(m) -> str | None:
     """Why the fast path cannot run this master (None if it can)."""
     for name, s in m.slaves.items():
+        if getattr(s, "isolated", False):
+            return f"component {name!r} runs in a process of its own (--isolate)"
         if not isinstance(s, FMUSlave):
             if not getattr(s, "c_kind", None):
                 return f"component {name!r} is a Python slave ({type(s).__name__}) without a C form"

@@ -103,8 +103,12 @@ class Scenario:
         raise ValueError(f"{c.name} is not an FMU component")
 
     def slaves(self) -> dict:
+        """The components, built; FMUs each in a process of their own with ``options["isolate"]``
+        (`isolated.IsolatedFMU`, `run --isolate`)."""
         from .fmu_slave import FMUSlave
+        from .isolated import IsolatedFMU
 
+        fmu_class = IsolatedFMU if self.options.get("isolate") else FMUSlave
         out = {}
         for name, c in self.components.items():
             where = f"{self.path}: [components.{name}]: "
@@ -112,7 +116,7 @@ class Scenario:
                 out[name] = make_slave(c.source, name, c.parameters, where=where)
             else:
                 try:
-                    out[name] = FMUSlave(self.fmu_path(c), name, c.parameters)
+                    out[name] = fmu_class(self.fmu_path(c), name, c.parameters)
                 except InputError as exc:
                     raise InputError(f"{where}{exc}") from None
         return out
