@@ -1,16 +1,17 @@
 """An FMU run in a process of its own (`run --isolate`): for FMUs you do not trust.
 
 `IsolatedFMU` is a `Slave` whose FMU is loaded and stepped by a child process (``spawn``: a fresh interpreter,
-nothing forked), one request and one reply per call over a pipe. A crash of the FMU's native code (a segmentation
-fault, an abort) kills the child only: the next call finds the pipe closed and raises `RunError` naming the
-component and the signal, so the run fails like on an fmi2Error, with every row before the crash written and the
-summary marked ``failed``. The model description is read in this process (no binary of the FMU is loaded here).
+nothing forked), one request and one reply per call over a pipe (a set travels with the call after it). A crash
+of the FMU's native code (a segmentation fault, an abort) kills the child only: the next call finds the pipe
+closed and raises `RunError` naming the component and the signal, so the run fails like on an fmi2Error, with
+every row before the crash written and the summary marked ``failed``. The model description is read in this
+process (no binary of the FMU is loaded here).
 
-What it costs: a child per FMU (about half a second to start) and a round trip per set, get and step (tens of
-microseconds; the in-process FMU needs well under one), no fast path, and no state rollback (FMU states are
-pointers inside the child), so an iterated algebraic loop through an isolated FMU runs without rollback.
-The child ignores SIGINT (a terminal's Ctrl-C goes to the whole group; the master stops and closes it) and ends
-with the master: it exits when the pipe closes.
+What it costs: a child per FMU (about half a second to start) and two round trips a step (set + step, get:
+about 0.35 ms a step for one FMU measured on a loaded 2-core machine, against 0.02 ms in-process), no fast
+path, and no state rollback (FMU states are pointers inside the child), so an iterated algebraic loop through
+an isolated FMU runs without rollback. The child ignores SIGINT (a terminal's Ctrl-C goes to the whole group;
+the master stops and closes it) and ends with the master: it exits when the pipe closes.
 """
 from __future__ import annotations
 
@@ -47,6 +48,7 @@ class IsolatedFMU(Slave):
         self.values: dict[str, Any] = {}
         self._proc: Any = None
         self._conn: Any = None
+        self._pending: list[tuple] = []
 
     def setup(self, t0: float = 0.0, stop: float | None = None) -> None:
         ctx = multiprocessing.get_context("spawn")
@@ -58,7 +60,9 @@ class IsolatedFMU(Slave):
         self._call("setup", t0, stop)
 
     def set(self, names: Sequence[str], values: Sequence[Any]) -> None:
-        self._call("set", list(names), list(values))
+        # sent with the next call (a step or get follows every set): one round trip less per step; a set the
+        # FMU refuses is reported by that call
+        self._pending.append(("set", list(names), list(values)))
 
     def get(self, names) -> list[Any]:
         return self._call("get", list(names))
@@ -80,7 +84,7 @@ class IsolatedFMU(Slave):
 
     def bind(self, inputs: Sequence[str], outputs: Sequence[str]):
         inputs, outputs = list(inputs), list(outputs)
-        return (lambda vals: self._call("set", inputs, list(vals))), (lambda: self._call("get", outputs))
+        return (lambda vals: self.set(inputs, vals)), (lambda: self._call("get", outputs))
 
     def close(self) -> None:
         proc, conn = self._proc, self._conn
@@ -89,20 +93,28 @@ class IsolatedFMU(Slave):
             return
         try:
             conn.send(("close",))
-            conn.recv()
+            if conn.poll(1.0):        # a child stuck in a step that never returns does not answer
+                conn.recv()
         except (OSError, EOFError):
             pass
         conn.close()
-        proc.join(5.0)
+        proc.join(2.0)
         if proc.is_alive():
             proc.terminate()
             proc.join(5.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
 
     def _call(self, op: str, *args, at: float | None = None):
         if self._conn is None:
             raise RunError(f"component {self.name!r}: its process is not running (setup first)")
         try:
-            self._conn.send((op, *args))
+            if self._pending:
+                self._conn.send(("batch", *self._pending, (op, *args)))
+                self._pending = []
+            else:
+                self._conn.send((op, *args))
             reply = self._conn.recv()
         except (OSError, EOFError):
             when = "" if at is None else f" failed at t={at:.9g} s"
@@ -128,32 +140,32 @@ class IsolatedFMU(Slave):
 
 
 def _serve(conn, path: str, name: str, parameters: dict) -> None:
-    """The child: one FMUSlave, one call per request, until ``close`` or the pipe closes."""
+    """The child: one FMUSlave; each request (or batch of them) answered with the last result or the first
+    error, until ``close`` or the pipe closes (the master ended, or gave up on this child: nothing to answer)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     slave: Any = None
     try:
         while True:
+            req = conn.recv()
+            result = None
             try:
-                req = conn.recv()
-            except (EOFError, OSError):
-                return
-            op, args = req[0], req[1:]
-            try:
-                if op == "setup":
-                    slave = FMUSlave(path, name, parameters)
-                    slave.setup(args[0], stop=args[1])
-                    result = None
-                elif op == "close":
-                    conn.send(("ok", None))
-                    return
-                elif op == "step":
-                    result = slave._step_raw(*args)      # the status, reported by the master
-                else:
-                    result = getattr(slave, op)(*args)
+                for op, *args in (req[1:] if req[0] == "batch" else [req]):
+                    if op == "close":
+                        conn.send(("ok", None))
+                        return
+                    if op == "setup":
+                        slave = FMUSlave(path, name, parameters)
+                        slave.setup(args[0], stop=args[1])
+                    elif op == "step":
+                        result = slave._step_raw(*args)      # the status, reported by the master
+                    else:
+                        result = getattr(slave, op)(*args)
             except Exception as exc:  # noqa: BLE001 - handed to the master, which raises it there
                 conn.send(("error", type(exc).__name__, str(exc)))
                 continue
             conn.send(("ok", result))
+    except (EOFError, OSError):
+        pass
     finally:
         if slave is not None:
             slave.close()
