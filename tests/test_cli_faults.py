@@ -745,6 +745,26 @@ def test_a_hung_step_is_stopped_by_a_signal(tmp_path, sig, rc, status):
     assert len(rows) == s["rows_written"] == 2048
 
 
+def test_a_hung_isolated_step_is_stopped_with_every_row_before_it(tmp_path):
+    """With --isolate the master waits for a hung fmi2DoStep in Python, not inside C: SIGTERM is taken at once,
+    the stuck child is ended, and every row computed is kept (t = 0 .. 0.1 s, the hung step's start included),
+    not only whole chunks."""
+    marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
+    key, value = marker.split("=")
+    scn = scenario(tmp_path, stop=10, params="parameters = { fail_time = 0.1, fail_status = -1 }")
+    p = cli("run", str(scn), "--out", str(tmp_path / "o"), "--quiet", "--isolate", env={key: value})
+    wait_for(lambda: summary(tmp_path / "o").get("pid") == p.pid if (tmp_path / "o" / "summary.json").exists()
+             else False)
+    time.sleep(2.0)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert "Traceback" not in err
+    s = summary(tmp_path / "o")
+    assert s["status"] == "terminated" and len(csv_rows(tmp_path / "o" / "results.csv")) == s["rows_written"] == 101
+    wait_for(lambda: not _processes_with(marker), timeout=20)
+
+
 def test_step_timeout_fails_a_hung_run_with_every_row_before_it(tmp_path):
     """--step-timeout: a step that takes longer ends the run as failed (exit 1); every step is flushed, so the
     rows up to the hung step (t = 0 .. 0.099 s) are all there."""
