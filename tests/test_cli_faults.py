@@ -669,7 +669,7 @@ def test_isolated_fmus_give_the_in_process_rows(tmp_path):
         assert p.returncode == 0, err
     assert (tmp_path / "iso" / "results.csv").read_bytes() == (tmp_path / "inproc" / "results.csv").read_bytes()
     assert summary(tmp_path / "iso")["variables"] == summary(tmp_path / "inproc")["variables"]
-    assert not _processes_with(marker)
+    wait_for(lambda: not _processes_with(marker), timeout=20)
 
 
 def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
@@ -752,12 +752,18 @@ def test_a_hung_isolated_step_is_stopped_with_every_row_before_it(tmp_path):
     marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
     key, value = marker.split("=")
     scn = scenario(tmp_path, stop=10, params="parameters = { fail_time = 0.1, fail_status = -1 }")
-    p = cli("run", str(scn), "--out", str(tmp_path / "o"), "--quiet", "--isolate", env={key: value})
-    wait_for(lambda: summary(tmp_path / "o").get("pid") == p.pid if (tmp_path / "o" / "summary.json").exists()
-             else False)
-    time.sleep(2.0)
-    p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=60)
+    # --step-timeout (far beyond the test) flushes every step: the signal goes once the 100 rows before the hung
+    # step are on disk (its own row, t = 0.1 s, is flushed when the signal unwinds the run)
+    p = cli("run", str(scn), "--out", str(tmp_path / "o"), "--quiet", "--isolate", "--step-timeout", "600",
+            env={key: value})
+    try:
+        wait_for(lambda: _has_rows(tmp_path / "o" / "results.csv", 100))
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+    except BaseException:       # a failed test leaves no spinning FMU process behind
+        for pid in _processes_with(marker):
+            os.kill(pid, signal.SIGKILL)
+        raise
     assert p.returncode == 143, err
     assert "Traceback" not in err
     s = summary(tmp_path / "o")
