@@ -745,6 +745,7 @@ def test_a_hung_step_is_stopped_by_a_signal(tmp_path, sig, rc, status):
     assert len(rows) == s["rows_written"] == 2048
 
 
+@pytest.mark.slow
 def test_a_hung_isolated_step_is_stopped_with_every_row_before_it(tmp_path):
     """With --isolate the master waits for a hung fmi2DoStep in Python, not inside C: SIGTERM is taken at once,
     the stuck child is ended, and every row computed is kept (t = 0 .. 0.1 s, the hung step's start included),

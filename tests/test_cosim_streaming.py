@@ -57,6 +57,7 @@ def cut_short_run(fmu: Path, stop: float, csv: Path, fast: bool, keep: bool) -> 
     return peak, info.value.rows_written
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fast", [False, True], ids=["python-loop", "fast-path"])
 def test_memory_does_not_grow_with_the_stop_time(tmp_path, plant_fmu, fast):
     """A run to 1e6 s (1e9 steps) and one to 100 s, both stopped after 40 s, need the same memory (a few MiB:
