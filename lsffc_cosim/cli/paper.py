@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 
 from ..progress import log
-from .options import add_output_arguments
+from .options import add_output_arguments, count
 from .timings import RUN_TIMES
 
 
@@ -38,6 +38,9 @@ def register(subparsers) -> None:
                    help="factor on every protocol voltage: a number, or auto (shrink them where the largest open-loop "
                         "displacement of the set's linear model exceeds 70 %% of its working range, min(stroke, "
                         "A p_s / k)); default 1 for sharghi2020 (Table 1 as published), auto for any other set")
+    n.add_argument("--jobs", type=count, default=None, metavar="N",
+                   help="worker processes for the fits and runs (default: min(2, CPU count)); the results do not "
+                        "depend on it")
     n.set_defaults(func=_numerical)
     try:
         exp = importlib.import_module(f"{__package__}.paper_experimental")
@@ -58,7 +61,7 @@ def _numerical(args) -> int:
     from ..paper.numerical import run_numerical_study
 
     summary = run_numerical_study(args.out, quick=args.quick, progress=not args.quiet, plant=args.plant,
-                                  variant=args.variant, voltage_scale=args.voltage_scale)
+                                  variant=args.variant, voltage_scale=args.voltage_scale, jobs=args.jobs)
     for r in summary["rows"]:
         log(f"model {r['model']} Data #{r['test']}: PIDF {r['pid_max_steady_ne_pct']:.3f} %  "
             f"LS-SVM {r['lssvm_max_steady_ne_pct']:.3f} %", not args.quiet)
