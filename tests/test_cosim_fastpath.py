@@ -115,3 +115,39 @@ def test_fast_path_drives_fmi3_fmus_and_c_forms_bit_identically(scheme):
         out.append(res)
     assert np.array_equal(out[0].data, out[1].data)
     assert np.ptp(out[0]["plant.x"]) > 1e-3
+
+
+class _InterruptAfterFirstWrite:
+    """A CSV writer hit by Ctrl-C just after its first chunk reached the file (the signal lands between the
+    write and the loop's row count)."""
+
+    def __init__(self, path):
+        from lsffc_cosim.cosim.results import CSVWriter
+
+        self.inner, self.calls = CSVWriter(path), 0
+
+    rows = property(lambda self: self.inner.rows)
+
+    def begin(self, names):
+        self.inner.begin(names)
+
+    def write(self, t, rows):
+        self.inner.write(t, rows)
+        self.calls += 1
+        if self.calls == 1:
+            raise KeyboardInterrupt
+
+    def close(self):
+        self.inner.close()
+
+
+@pytest.mark.slow
+def test_fast_path_interrupt_after_a_write_keeps_each_row_once(dlti_fmus, tmp_path):
+    out = tmp_path / "r.csv"
+    writer = _InterruptAfterFirstWrite(out)
+    with pytest.raises(KeyboardInterrupt):
+        run(dlti_fmus, True, stop=200.0, writer=writer)
+    writer.close()
+    back = read_results_csv(out)
+    assert len(back) == writer.inner.rows > 0
+    assert np.all(np.diff(back.time) > 0)        # no chunk written twice

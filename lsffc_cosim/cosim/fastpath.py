@@ -175,6 +175,9 @@ class FastPlan(PlanBase):
         run = library().lsffc_fastpath_run
         fail = Fail()
         k, rows = 0, 0
+        # a signal can land between writer.write returning and `rows += got`: a writer that counts its rows
+        # (CSVWriter, Extremes) then says what reached the file, so no chunk is written twice
+        written0 = getattr(writer, "rows", None)
         wall0 = _time.perf_counter()
 
         def rows_of(r0, r1):   # the rows of steps r0 .. r1-1 (the buffer starts at step rec_k0)
@@ -204,6 +207,8 @@ class FastPlan(PlanBase):
             raise
         except KeyboardInterrupt as exc:
             # Ctrl-C/SIGTERM is taken when the C call returns: the rows it recorded are valid, write them too
+            if isinstance(written0, int) and isinstance(getattr(writer, "rows", None), int):
+                rows = max(rows, writer.rows - written0)
             if writer is not None and fail.rows > rows:
                 writer.write(m.t0 + m.step * np.arange(rows, fail.rows), rows_of(rows, fail.rows))
                 rows = fail.rows

@@ -70,7 +70,7 @@ class CSVWriter:
         csv.writer(buf, lineterminator="\n").writerow(["time", *names])
         self._append(buf.getvalue().encode())
 
-    def _append(self, data: bytes) -> None:
+    def _append(self, data: bytes, rows: int = 0) -> None:
         fd = self._fd
         if fd is None:
             raise RuntimeError(f"CSVWriter({self.path}): write before begin() or after close()")
@@ -82,14 +82,16 @@ class CSVWriter:
             os.ftruncate(fd, self._size)
             os.lseek(fd, self._size, os.SEEK_SET)
             raise
+        # no call between the two updates, so a signal cannot fall between them (CPython takes signals at calls
+        # and backward jumps): ``rows`` always counts exactly the lines in the file
         self._size += len(data)
+        self.rows += rows
 
     def write(self, t: np.ndarray, rows: np.ndarray) -> None:
         if len(t) == 0:
             return
         block = np.column_stack([t, rows]) if rows.size else t[:, None]
-        self._append(("\n".join(",".join(map(repr, r)) for r in block.tolist()) + "\n").encode())
-        self.rows += len(t)
+        self._append(("\n".join(",".join(map(repr, r)) for r in block.tolist()) + "\n").encode(), len(t))
 
     def close(self) -> None:
         if self._fd is not None:
