@@ -323,10 +323,12 @@ def bad_ssv(s):
                                          "</ssd:ParameterBindings><ssd:Connectors>", 1)
 
 
-def fmu_status(status, fast=False):
+def fmu_status(status, fast=False, isolate=False):
+    """The test FMU's fmi2DoStep returns ``status`` from t = 0.1 s (-1: never returns, -2: segfaults)."""
     def make(tmp):
         scn = scenario(tmp, params=f"parameters = {{ fail_time = 0.1, fail_status = {status} }}")
-        return ["run", str(scn), "--out", str(tmp / "o"), "--quiet", *(["--fastpath"] if fast else [])]
+        return ["run", str(scn), "--out", str(tmp / "o"), "--quiet", *(["--fastpath"] if fast else []),
+                *(["--isolate"] if isolate else [])]
     return make
 
 
@@ -362,8 +364,9 @@ CASES = [
     # 3. no tracebacks
     Case("realtime-fast", sim_option('realtime = "fast"'), 2, "'realtime' must be a number", nothing_written),
     Case("step-1e-300-stop-1e300", absurd_grid, 2, "steps", nothing_written),
-    Case("stop-beyond-memory", lambda tmp: ["run", str(scenario(tmp)), "--out", str(tmp / "o"), "--quiet",
-                                            "--stop", "1e8"], 2, "GiB available", nothing_written),
+    # without --plot the rows stream to results.csv (test_cosim_streaming); only a plot needs them in memory
+    Case("plot-beyond-memory", lambda tmp: ["run", str(scenario(tmp)), "--out", str(tmp / "o"), "--quiet",
+                                            "--stop", "1e8", "--plot"], 2, "--plot of", nothing_written),
     Case("toml-nested-too-deeply", deep_toml, 2, "nested too deeply", nothing_written),
     Case("toml-not-utf8", not_utf8_toml, 2, "s.toml: not UTF-8", nothing_written),
     Case("info-malformed-xml", broken_model_description, 2, "modelDescription.xml cannot be read"),
@@ -371,6 +374,13 @@ CASES = [
          failed_with_rows_before),
     Case("fmu-status-99-fastpath", fmu_status(99, fast=True), 1, "a status outside the standard (99)",
          failed_with_rows_before),
+    # 6. a misbehaving FMU run with --isolate: a segfault fails the run, the rows before it kept
+    Case("fmu-segfault-isolated", fmu_status(-2, isolate=True), 1, "process ended during step (killed by SIGSEGV)",
+         failed_with_rows_before),
+    Case("fmu-status-99-isolated", fmu_status(99, isolate=True), 1, "a status outside the standard (99)",
+         failed_with_rows_before),
+    Case("isolate-and-fastpath", fmu_status(3, fast=True, isolate=True), 2, "runs in a process of its own",
+         nothing_written),
     Case("fmu-status-negative", fmu_status(-7), 1, "a status outside the standard (-7)", failed_with_rows_before),
     Case("fmu-status-negative-fastpath", fmu_status(-7, fast=True), 1, "a status outside the standard (-7)",
          failed_with_rows_before),
@@ -447,8 +457,16 @@ def test_fault(case, tmp_path, capsys, monkeypatch):
 
 
 # ------------------------------------------------------------------------- signals, disk limits, processes
+def terminal_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def cli(*argv, **kw) -> subprocess.Popen:
+    """The CLI as a subprocess, with SIGINT at its default as under a terminal (``preexec_fn`` overrides): a test
+    run started in the background of a non-interactive shell (as CI may be) has SIGINT ignored, which children
+    inherit and the CLI keeps (see test_an_inherited_ignored_sigint_stays_ignored)."""
     env = {**os.environ, **kw.pop("env", {})}
+    kw.setdefault("preexec_fn", terminal_sigint)
     return subprocess.Popen([sys.executable, "-m", "lsffc_cosim.cli.main", *argv], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
@@ -580,23 +598,18 @@ def _processes_with(marker: str) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("how", ["sigterm-to-master", pytest.param("ctrl-c-to-group", marks=pytest.mark.xfail(
-    reason="known defect (issue 15): in two clean-clone .ci/run runs the group's SIGINT was not taken by the "
-           "hybrid --trials master (the run went on to its end); it passes in a developer checkout; not explained "
-           "yet", strict=False))])
+@pytest.mark.parametrize("how", ["sigterm-to-master", "ctrl-c-to-group"])
 def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
     """SIGTERM to the master (a scheduler) or SIGINT to the process group (Ctrl-C) during `hybrid --trials`:
     every worker process and the resource tracker end, the summary keeps the finished trials and its status."""
     marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
     key, value = marker.split("=")
     out = tmp_path / "h"
-    # enough trials that the run cannot end between the first finished trial and the signal on an idle machine
-    # a terminal's Ctrl-C reaches a program whose SIGINT is at its default; a test run started in the background
-    # of a non-interactive shell (as CI may be) inherits SIGINT ignored, and Python keeps an ignored SIGINT
-    # ignored, as it should: give the child the terminal's disposition
+    # enough trials that the run cannot end between the first finished trial and the signal on an idle machine;
+    # cli() gives the child a terminal's SIGINT (CI's background shell would have it ignored: then the trials
+    # went on to their end, while `run` took the SIGINT; both now keep an inherited ignored SIGINT ignored)
     p = cli("hybrid", "--controller", "sample", "--duration", "6.5", "--trials", "200", "--workers", "2",
-            "--out", str(out), "--quiet", env={key: value}, start_new_session=True,
-            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+            "--out", str(out), "--quiet", env={key: value}, start_new_session=True)
     wait_for(lambda: _has_rows(out / "trials.jsonl", 0), timeout=300)
     if how == "sigterm-to-master":
         p.send_signal(signal.SIGTERM)
@@ -610,6 +623,70 @@ def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
     assert s["status"] == ("terminated" if how == "sigterm-to-master" else "interrupted")
     done = (out / "trials.jsonl").read_text().splitlines()
     assert 1 <= len(s["trials"]) <= len(done) < 200
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["sigterm-to-master", "ctrl-c-to-group"])
+def test_hybrid_trials_on_dask_cancel_their_futures(tmp_path, how):
+    """`hybrid --trials --scheduler` on a Dask LocalCluster that outlives the run: SIGTERM or Ctrl-C ends the
+    master with the finished trials in the summary and its status, and the cluster is left with no task of the
+    run, queued or running (the futures are cancelled, not left to compute trials nobody collects)."""
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "h"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        scheduler = cluster.scheduler
+        p = cli("hybrid", "--controller", "sample", "--duration", "6.5", "--trials", "60",
+                "--scheduler", cluster.scheduler_address, "--out", str(out), "--quiet", start_new_session=True)
+        wait_for(lambda: _has_rows(out / "trials.jsonl", 0) or p.poll() is not None, timeout=300)
+        assert p.poll() is None, p.communicate()[1]
+        assert scheduler.tasks, "the run's trials are on the cluster"
+        if how == "sigterm-to-master":
+            p.send_signal(signal.SIGTERM)
+        else:
+            os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == (143 if how == "sigterm-to-master" else 130), err
+        assert "Traceback" not in err
+        # a trial already running in a worker thread cannot be stopped inside; it ends within one trial's time
+        wait_for(lambda: not scheduler.tasks and not any(w.state.executing_count
+                                                         for w in cluster.workers.values()), timeout=60)
+    s = summary(out)
+    assert s["status"] == ("terminated" if how == "sigterm-to-master" else "interrupted")
+    done = (out / "trials.jsonl").read_text().splitlines()
+    assert 1 <= len(s["trials"]) <= len(done) < 60
+
+
+def test_isolated_fmus_give_the_in_process_rows(tmp_path):
+    """`run --isolate` (each FMU in a process of its own) writes the rows the in-process run writes, bit for bit,
+    and leaves no child process behind."""
+    marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
+    key, value = marker.split("=")
+    scn = scenario(tmp_path, stop=2.0)
+    for out, extra in (("iso", ["--isolate"]), ("inproc", [])):
+        p = cli("run", str(scn), "--out", str(tmp_path / out), "--quiet", *extra, env={key: value})
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    assert (tmp_path / "iso" / "results.csv").read_bytes() == (tmp_path / "inproc" / "results.csv").read_bytes()
+    assert summary(tmp_path / "iso")["variables"] == summary(tmp_path / "inproc")["variables"]
+    wait_for(lambda: not _processes_with(marker), timeout=20)
+
+
+def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
+    """Started with SIGINT ignored (the background of a script: `lsffc-cosim run ... &`), a run keeps ignoring
+    it, as the shell asked, like the rest of the CLI; SIGTERM still stops it with every row kept."""
+    scn = scenario(tmp_path, stop=60, sim="realtime = 1.0")
+    p = cli("run", str(scn), "--out", str(tmp_path / "o"), "--quiet",
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    wait_for(lambda: _has_rows(tmp_path / "o" / "results.csv", 150))
+    p.send_signal(signal.SIGINT)
+    with pytest.raises(subprocess.TimeoutExpired):      # a paced 60 s run: still running 1 s after the SIGINT
+        p.wait(timeout=1.0)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    s = summary(tmp_path / "o")
+    assert s["status"] == "terminated" and len(csv_rows(tmp_path / "o" / "results.csv")) == s["rows_written"]
 
 
 @pytest.mark.slow
@@ -666,6 +743,33 @@ def test_a_hung_step_is_stopped_by_a_signal(tmp_path, sig, rc, status):
     assert "did not return" in err
     assert s["status"] == status and "did not return" in s["error"]
     assert len(rows) == s["rows_written"] == 2048
+
+
+@pytest.mark.slow
+def test_a_hung_isolated_step_is_stopped_with_every_row_before_it(tmp_path):
+    """With --isolate the master waits for a hung fmi2DoStep in Python, not inside C: SIGTERM is taken at once,
+    the stuck child is ended, and every row computed is kept (t = 0 .. 0.1 s, the hung step's start included),
+    not only whole chunks."""
+    marker = f"LSFFC_FAULT_TEST={uuid.uuid4().hex}"
+    key, value = marker.split("=")
+    scn = scenario(tmp_path, stop=10, params="parameters = { fail_time = 0.1, fail_status = -1 }")
+    # --step-timeout (far beyond the test) flushes every step: the signal goes once the 100 rows before the hung
+    # step are on disk (its own row, t = 0.1 s, is flushed when the signal unwinds the run)
+    p = cli("run", str(scn), "--out", str(tmp_path / "o"), "--quiet", "--isolate", "--step-timeout", "600",
+            env={key: value})
+    try:
+        wait_for(lambda: _has_rows(tmp_path / "o" / "results.csv", 100))
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+    except BaseException:       # a failed test leaves no spinning FMU process behind
+        for pid in _processes_with(marker):
+            os.kill(pid, signal.SIGKILL)
+        raise
+    assert p.returncode == 143, err
+    assert "Traceback" not in err
+    s = summary(tmp_path / "o")
+    assert s["status"] == "terminated" and len(csv_rows(tmp_path / "o" / "results.csv")) == s["rows_written"] == 101
+    wait_for(lambda: not _processes_with(marker), timeout=20)
 
 
 def test_step_timeout_fails_a_hung_run_with_every_row_before_it(tmp_path):

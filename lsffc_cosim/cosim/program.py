@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .graph import feeds, resolution_order, split_name
+from .inputs import ExternalInputs
 from .slave import Slave
 
 
@@ -124,7 +125,7 @@ class Program:
     """The program of one run of the validated master ``m`` (its slaves, connections ``driven``, ``algorithm``,
     ``order_``, ``rates``, ``bounds`` and extrapolation), external inputs ``ext`` and recorded names ``rec``."""
 
-    def __init__(self, m: Any, ext: dict, rec: list[str]):
+    def __init__(self, m: Any, ext: ExternalInputs, rec: list[str]):
         comps = list(m.slaves)
         self.comps = comps
         self.slaves = m.slaves
@@ -313,7 +314,7 @@ def plain_step(s) -> bool:
 class PlanBase:
     """What both executions of a run (Python `pyloop.PyLoop`, C `fastpath.FastPlan`) start from."""
 
-    def __init__(self, m: Any, ext: dict, rec: list[str], n: int):
+    def __init__(self, m: Any, ext: ExternalInputs, rec: list[str], n: int):
         self.m, self.n = m, n
         self.prog = Program(m, ext, rec)
         self.comps = self.prog.comps

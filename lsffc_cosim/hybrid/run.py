@@ -88,6 +88,128 @@ def validate(setup: HybridSetup) -> None:
         raise InputError(f"seed must be an integer >= 0, got {setup.seed!r}")
 
 
+def _select_in_loop(setup: HybridSetup, progress: bool, **train_kwargs):
+    """(model, name, {name: J2 of the actuator}) of the `FF_VARIANTS` entry whose closed hybrid loop under the
+    validation record (`validation_record`; same structure, rig, controller and noise seed) tracks best."""
+    from .feedforward import FF_VARIANTS, select_feedforward
+
+    rec = validation_record(setup.record)
+    models, costs = {}, {}
+    for name in FF_VARIANTS:
+        log(f"[hybrid] feed-forward variant {name}, validation run on {rec}", progress)
+        models[name] = select_feedforward(name, progress=progress, **train_kwargs)[0]
+        run = simulate(replace(setup, record=rec, feedforward=models[name], fastpath="auto"))
+        costs[name] = run.J_actuator["J2"] if run.stable else float("inf")
+    best = min(costs, key=costs.get)
+    return models[best], best, costs
+
+
+#: (kp, ki) candidates of the PI correction for fb_gains "auto"
+FB_GRID = tuple((kp, ki) for kp in (0.5, 1.0, 1.5) for ki in (10.0, 20.0))
+
+
+def validation_record(record) -> str:
+    """The shipped record a selection runs on: another one than the evaluated ``record``."""
+    return "kobe" if str(record) == "elcentro" else "elcentro"
+
+
+def select_fb_gains(setup: HybridSetup, progress: bool = False) -> dict:
+    """kp, ki of `FB_GRID` with the lowest actuator J2 on a validation run (`validation_record`, same scale,
+    structure, rig, noise seed and feed-forward); the costs of all candidates."""
+    rec = validation_record(setup.record)
+    costs = {}
+    bar = Progress(len(FB_GRID), f"[hybrid] PI correction gains on {rec}", enabled=progress)
+    for i, (kp, ki) in enumerate(FB_GRID):
+        run = simulate(replace(setup, record=rec, fb_kp=kp, fb_ki=ki, fastpath="auto"))
+        costs[f"kp={kp:g},ki={ki:g}"] = run.J_actuator["J2"] if run.stable else float("inf")
+        bar.update(i + 1)
+    bar.close()
+    best = min(range(len(FB_GRID)), key=lambda i: list(costs.values())[i])
+    kp, ki = FB_GRID[best]
+    return {"kp": kp, "ki": ki, "validation_record": rec, "validation_J_actuator_J2": costs,
+            "rule": "lowest J2 of the actuator displacement on the validation record"}
+
+
+#: training_band "auto": BAND_MARGIN x the frequency holding BAND_POWER of the predicted target's power
+BAND_POWER, BAND_MARGIN = 0.9999, 1.25
+
+
+def _training_level(setup, rms, band, kind="bln") -> tuple[float, tuple[float, float]]:
+    """(rms in m, (low, high) in Hz) of the training excitation: given, default, or "auto" from the target the
+    models predict for this run (`scenario.predicted_target`): the band holding `BAND_POWER` of its power (times
+    `BAND_MARGIN`), the level at which the excitation's peak equals the target's (the feed-forward then stays inside
+    its training range, and a hysteretic rig is trained on loops of the test's size)."""
+    from .feedforward import TRAINING_BAND, TRAINING_RMS, training_signal
+
+    x = None
+    if "auto" in (rms, band):
+        from .scenario import predicted_target
+        x = predicted_target(setup)
+    lo, hi = TRAINING_BAND
+    if band == "auto":
+        p = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
+        f = np.fft.rfftfreq(x.size, setup.dt)
+        hi = float(f"{BAND_MARGIN * f[np.searchsorted(np.cumsum(p) / np.sum(p), BAND_POWER)]:.3g}")
+    elif band is not None:
+        hi = band
+    if isinstance(hi, bool) or not isinstance(hi, (int, float)) or not lo < hi < setup.fs / 2:
+        raise InputError(f"training_band must be 'auto' or an upper edge in Hz in ({lo:g}, {setup.fs / 2:g}), "
+                         f"got {band!r}")
+    if rms is None:
+        rms = TRAINING_RMS
+    elif rms == "auto":
+        # crest factor at the default level (a unit rms would meet the converters' +-3.8 limit)
+        crest = float(np.max(np.abs(training_signal(kind, TRAINING_RMS, (lo, hi), fs=setup.fs)))) / TRAINING_RMS
+        rms = float(f"{np.max(np.abs(x)) / crest:.3g}")
+    if isinstance(rms, bool) or not isinstance(rms, (int, float)) or not 0 < rms < 1:
+        raise InputError(f"training_rms must be 'auto' or a number of metres in (0, 1), got {rms!r}")
+    return float(rms), (lo, float(hi))
+
+
+#: node spacings (samples) poly_spacing "auto" chooses from on the validation record
+POLY_SPACINGS = (1, 2, 4, 8, 16, 32)
+
+
+def _poly_settings(setup, tau, spacing, training, training_rms, band, plant, variant, progress) -> dict:
+    """tau (s) and node spacing (samples) of the ``poly`` controller, each given, default or "auto" (identified)."""
+    rule = {}
+    if tau is None:
+        tau = setup.poly_tau
+    elif tau == "auto":
+        from .feedforward import identify_delay
+        from .scenario import predicted_target
+        tau = identify_delay(training, training_rms, band, fs=setup.fs, params=plant, variant=variant,
+                             progress=progress, target=predicted_target(setup))
+        rule["tau"] = (f"phase delay of the rig on the training excitation ({training}, rms {training_rms:g} m, "
+                       f"{band[0]:g}-{band[1]:g} Hz), weighted by the predicted target's power spectrum")
+    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0 <= tau < 1:
+        raise InputError(f"poly_tau must be 'auto' or a delay in seconds in [0, 1), got {tau!r}")
+    costs = None
+    if spacing is None:
+        spacing = setup.poly_spacing
+    elif spacing == "auto":
+        # a wider spacing keeps the A/D quantum out of the command but puts the polynomial's largest gain at
+        # fs / (2 spacing), which must miss the rig's resonances: measured, on a run under another record
+        rec = validation_record(setup.record)
+        costs = {}
+        bar = Progress(len(POLY_SPACINGS), f"[hybrid] poly node spacing on {rec}", enabled=progress)
+        for i, m in enumerate(POLY_SPACINGS):
+            run = simulate(replace(setup, controller="poly", record=rec, poly_tau=float(tau), poly_spacing=m,
+                                   fastpath="auto"))
+            costs[str(m)] = run.J_actuator["J2"] if run.stable else float("inf")
+            bar.update(i + 1)
+        bar.close()
+        spacing = int(min(costs, key=costs.get))
+        rule["spacing"] = (f"lowest J2 of the actuator displacement on the validation record {rec} among "
+                           f"{', '.join(map(str, POLY_SPACINGS))} samples")
+    if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
+        raise InputError(f"poly_spacing must be 'auto' or an integer >= 1 (samples), got {spacing!r}")
+    out = {"tau_s": float(tau), "spacing": int(spacing), "order": setup.poly_order, "rule": rule}
+    if costs is not None:
+        out["validation_J_actuator_J2"] = costs
+    return out
+
+
 #: a window whose lead-in (|ag| below this fraction of the record's peak) is longer than LEAD_IN_MAX of it
 LEAD_IN_LEVEL, LEAD_IN_MAX = 1e-3, 0.5
 
@@ -110,13 +232,29 @@ def record_warnings(setup: HybridSetup) -> list[str]:
 def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm", trials=0, seed=0,
                scheduler=None, out_dir="hybrid-out", progress=True, duration=None, integrator=None,
                noise=True, workers=None, feedforward=None, training="bln", plant="benchmark2020",
-               variant="linear", ff_variant="linear-lags40", **setup_options) -> dict:
+               variant="linear", ff_variant="linear-lags40", training_rms=None, training_band=None, poly_tau=None,
+               poly_spacing=None, fb_gains=None, **setup_options) -> dict:
     """Run the nominal hybrid simulation and ``trials`` perturbed ones; write the report; return the summary.
 
     ``feedforward``: a fitted model or model file for ``lssvm``/``lssvm+fb`` (default: trained here on the
     nominal rig's response to ``training`` = "bln" (band-limited noise 0.1-20 Hz) or "chirp" (0.1-20 Hz), cached).
     ``plant``/``variant``: the actuator in place of the benchmark's transfer system (parameter set, model
-    variant); ``ff_variant``: the LS-SVM variant (`feedforward.FF_VARIANTS`, or "auto": the lowest training CV cost).
+    variant); ``ff_variant``: the LS-SVM variant (`feedforward.FF_VARIANTS`, or "auto": the lowest command error on
+    a validation run of the rig, `feedforward.select_feedforward`; "auto-loop": the lowest actuator J2 of the closed
+    loop under the validation record, `validation_record`).
+    ``training_rms``: rms (m) of the training excitation (None: `feedforward.TRAINING_RMS`), or "auto": the level
+    whose peak is the peak of the target predicted from the models before the run (`scenario.predicted_target`), so
+    the rig is trained where the test will drive it (a 3 mm, 0.1-20 Hz noise asks 0.22 m/s rms, the no-load speed
+    of a 25 kN actuator).
+    ``training_band``: upper edge (Hz) of the training excitation (None: `feedforward.TRAINING_BAND`'s), or "auto":
+    `BAND_MARGIN` x the frequency below which `BAND_POWER` of the predicted target's power lies (a fit weighs the
+    band by the excitation's spectrum; flat noise to 20 Hz spends the model on content the test does not have).
+    ``poly_tau`` (s) / ``poly_spacing`` (samples) of ``poly`` (None: the `HybridSetup` defaults, 24 ms and 1), or
+    "auto": the rig delay identified on the training excitation (`feedforward.identify_delay`, weighted by the
+    predicted target's spectrum) and the spacing of `POLY_SPACINGS` best on a validation run under another record.
+    ``fb_gains`` "auto" (``lssvm+fb``): kp and ki of the PI correction chosen from `FB_GRID` on a validation run,
+    the same loop under another shipped record (`validation_record`), by J2 of the actuator's displacement (never
+    the evaluated record); None: the `HybridSetup` values (``fb_kp``, ``fb_ki``).
     ``setup_options``: further `HybridSetup` fields. ``structure``: a case name, an M, K, C JSON file or
     ``"opensees:FILE.py"`` (an openseespy model file, `opensees_model`); ``integrator`` None: ``exact`` for
     matrices, ``newmark`` (OpenSees NewmarkExplicit) for an OpenSees model.
@@ -140,12 +278,18 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                         integrator=integrator, noise=noise, seed=int(seed), plant=plant, plant_variant=variant,
                         **setup_options)
     validate(setup)
+    training_rms, band = _training_level(setup, training_rms, training_band, training)
+    if controller != "poly":   # the settings are unused: nothing to identify
+        poly_tau, poly_spacing = (None if v == "auto" else v for v in (poly_tau, poly_spacing))
+    poly = _poly_settings(setup, poly_tau, poly_spacing, training, training_rms, band, plant, variant, progress)
+    setup = replace(setup, poly_tau=poly["tau_s"], poly_spacing=poly["spacing"])
     warnings = record_warnings(setup)
     for w in warnings:
         log(f"[hybrid] warning: {w}", True)
     from .feedforward import FF_VARIANTS
-    if ff_variant != "auto" and ff_variant not in FF_VARIANTS:
-        raise InputError(f"--ff-variant must be 'auto' or one of {', '.join(FF_VARIANTS)}, got {ff_variant!r}")
+    if ff_variant not in ("auto", "auto-loop") and ff_variant not in FF_VARIANTS:
+        raise InputError(f"--ff-variant must be 'auto', 'auto-loop' or one of {', '.join(FF_VARIANTS)}, "
+                         f"got {ff_variant!r}")
     from .rig import plant_fmu
     plant_fmu(plant, variant)  # builds (cached) or refuses the set/variant before any training
     from .feedforward import EXCITATIONS
@@ -160,10 +304,18 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
         if feedforward is not None:
             model = feedforward
         else:
-            model, chosen, costs = select_feedforward(ff_variant, progress=progress, excitation=training,
-                                                      params=plant, variant=variant)
-            ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_rel_error": costs,
-                            "rule": "lowest RMS command error on a validation run of the rig, raw measured x"}
+            if ff_variant == "auto-loop":
+                model, chosen, costs = _select_in_loop(setup, progress, excitation=training, params=plant,
+                                                       variant=variant, rms=training_rms, band=band)
+                ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_J_actuator_J2": costs,
+                                "rule": f"lowest J2 of the actuator displacement in the loop under the validation "
+                                        f"record {validation_record(setup.record)}"}
+            else:
+                model, chosen, costs = select_feedforward(ff_variant, progress=progress, excitation=training,
+                                                          params=plant, variant=variant, rms=training_rms,
+                                                          band=band)
+                ff_selection = {"requested": ff_variant, "chosen": chosen, "validation_rel_error": costs,
+                                "rule": "lowest RMS command error on a validation run of the rig, raw measured x"}
         if isinstance(model, (str, Path)):
             ff_path = str(model)
         else:
@@ -171,6 +323,12 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
             ff_path = str(out / "feedforward_model.npz")   # JSON + arrays in an npz (zip) container
             model.save(ff_path)
         setup = replace(setup, feedforward=ff_path)
+    fb_selection = None
+    if fb_gains == "auto" and controller == "lssvm+fb":
+        fb_selection = select_fb_gains(setup, progress)
+        setup = replace(setup, fb_kp=fb_selection["kp"], fb_ki=fb_selection["ki"])
+    elif fb_gains is not None and fb_gains != "auto":
+        raise InputError(f"fb_gains must be 'auto' or None, got {fb_gains!r}")
     out.mkdir(parents=True, exist_ok=True)
 
     log(f"[hybrid] nominal run: {_name(structure)}, {_name(record)} x {scale:g}, controller {_name(controller)}",
@@ -214,7 +372,12 @@ def run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssv
                   "partition_specimen": setup.partition_specimen,
                   "feedforward_model": ff_path, "feedforward_variant": ff_selection,
                   "plant": _name(plant), "plant_variant": variant,
-                  "training": training if ff_path and feedforward is None else None},
+                  "training": training if ff_path and feedforward is None else None,
+                  "training_rms_m": training_rms if ff_path and feedforward is None else None,
+                  "training_band_hz": list(band) if ff_path and feedforward is None else None,
+                  "poly": poly if controller == "poly" else None,
+                  "fb": ({"kp": setup.fb_kp, "ki": setup.fb_ki, "selection": fb_selection}
+                         if controller == "lssvm+fb" else None)},
         "timing": {"wall_s": round(run.wall_s, 3), "us_per_step": round(run.us_per_step, 2),
                    "realtime_factor": round(sim_s / run.wall_s, 2) if run.wall_s > 0 else None},
     }
