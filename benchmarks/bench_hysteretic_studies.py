@@ -147,7 +147,8 @@ def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hyste
         j2 = J.get("J2")
         above = math.sqrt(max(j2 ** 2 - floor ** 2, 0.0)) if j2 is not None else None
         chosen = (s["setup"].get("feedforward_variant") or {}).get("chosen")
-        tag = f"hybrid {plant}, {label}" + (f" -> {chosen}" if chosen and str(kw.get("ff_variant")).startswith("auto") else "")
+        auto = chosen and str(kw.get("ff_variant")).startswith("auto")
+        tag = f"hybrid {plant}, {label}" + (f" -> {chosen}" if auto else "")
         fb = s["setup"].get("fb") or {}
         if kw.get("fb_gains") == "auto":
             tag += f" -> kp {fb['kp']:g}, ki {fb['ki']:g}"

@@ -161,7 +161,8 @@ def _run(args) -> int:
                    noise=not args.no_noise, workers=args.workers, partition_specimen=args.partition,
                    training=args.training, structure_fmu=args.structure_fmu, plant=args.plant,
                    variant=args.variant, ff_variant=args.ff_variant, training_rms=args.training_rms,
-                   training_band=args.training_band, **_fb_options(args), poly_tau=args.poly_tau, poly_spacing=args.poly_spacing, fastpath=args.fastpath)
+                   training_band=args.training_band, **_fb_options(args), poly_tau=args.poly_tau,
+                   poly_spacing=args.poly_spacing, fastpath=args.fastpath)
     J = s["J"]
     if J:
         print(format_J(J))
