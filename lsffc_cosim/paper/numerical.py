@@ -600,6 +600,7 @@ class _Pool:
         if self._ex is None:
             return
         procs = list((getattr(self._ex, "_processes", None) or {}).values()) if abort else []
+        manager = getattr(self._ex, "_executor_manager_thread", None) if abort else None
         for proc in procs:
             proc.terminate()
         self._ex.shutdown(wait=not abort, cancel_futures=True)
@@ -608,6 +609,10 @@ class _Pool:
             if proc.is_alive():   # a master run in the worker turns SIGTERM into that unit's exception
                 proc.kill()
                 proc.join(2.0)
+        if manager is not None:
+            # the executor's thread reaps the same workers (a broken pool): where it won the race our join saw
+            # "no such child" and the worker still looks alive until that thread has set its exit code
+            manager.join(5.0)
 
 
 def _jobs(cfg: StudyConfig) -> int:
