@@ -104,17 +104,16 @@ def run_trials(setup, trials: int, seed: int = 0, scheduler: str | None = None, 
                 take(run_trial(i, s))
         else:
             import concurrent.futures as cf
-            import multiprocessing
 
-            ctx = multiprocessing.get_context("spawn")   # no forked FMU instances or threads
-            pool = cf.ProcessPoolExecutor(max_workers=min(n, len(jobs)), mp_context=ctx,
-                                          initializer=_worker_signals)
+            from ..workers import spawn_pool, stop_pool
+
+            pool = spawn_pool(min(n, len(jobs)), initializer=_worker_signals)
             try:
                 futs = [pool.submit(run_trial, i, s) for i, s in jobs]
                 for f in cf.as_completed(futs):
                     take(f.result())
             except BaseException:
-                _stop_pool(pool)
+                stop_pool(pool)
                 raise
             pool.shutdown()
     return sorted(results, key=lambda r: r["index"])
@@ -127,21 +126,6 @@ def _worker_signals() -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
-def _stop_pool(pool) -> None:
-    """Stop a process pool now: queued trials cancelled, running ones' workers terminated (shutdown alone
-    would wait for every running trial), so no worker and no resource tracker outlives the run."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(5)
-        if p.is_alive():
-            p.kill()
-            p.join(1)
 
 
 __all__ = ["trial_setups", "run_trial", "run_trials", "aggregate"]

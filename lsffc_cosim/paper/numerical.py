@@ -575,13 +575,10 @@ class _Pool:
     threads); results are collected by key, so they do not depend on the order the units finish in."""
 
     def __init__(self, jobs: int):
-        self.jobs = int(jobs)
-        self._ex = None
-        if self.jobs > 1:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
+        from ..workers import spawn_pool
 
-            self._ex = ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"))
+        self.jobs = int(jobs)
+        self._ex = spawn_pool(self.jobs) if self.jobs > 1 else None
 
     def submit(self, fn, *args):
         if self._ex is None:
@@ -597,22 +594,14 @@ class _Pool:
 
     def close(self, abort: bool = False):
         """Wait for the workers to end; ``abort`` (an error or a signal is on its way up): stop them now."""
+        from ..workers import stop_pool
+
         if self._ex is None:
             return
-        procs = list((getattr(self._ex, "_processes", None) or {}).values()) if abort else []
-        manager = getattr(self._ex, "_executor_manager_thread", None) if abort else None
-        for proc in procs:
-            proc.terminate()
-        self._ex.shutdown(wait=not abort, cancel_futures=True)
-        for proc in procs:
-            proc.join(2.0)
-            if proc.is_alive():   # a master run in the worker turns SIGTERM into that unit's exception
-                proc.kill()
-                proc.join(2.0)
-        if manager is not None:
-            # the executor's thread reaps the same workers (a broken pool): where it won the race our join saw
-            # "no such child" and the worker still looks alive until that thread has set its exit code
-            manager.join(5.0)
+        if abort:
+            stop_pool(self._ex)
+        else:
+            self._ex.shutdown(wait=True, cancel_futures=True)
 
 
 def _jobs(cfg: StudyConfig) -> int:
