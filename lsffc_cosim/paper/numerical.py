@@ -947,24 +947,34 @@ def _collect_pidf(res: _RunResults, pidf: dict, say, timings) -> None:
     res.pid_chirp = res.pid.pop("chirp", None)
 
 
+def _variant_units(res: _RunResults, futures, vname: str, cfg, say, closed_loop: bool = False):
+    """One variant's units (open loop, or on the closed loop) in model order: [(model, unit)], their tuning info
+    {model: info} and summed fit and run times; each unit's range warnings go into ``res.extrapolated`` and a
+    progress line is said as each unit's result arrives."""
+    warn_as, say_as = (f"{vname} (closed loop)", f"{vname} on the closed loop") if closed_loop else (vname, vname)
+    runs_are = "runs" if closed_loop else "feed-forward runs"
+    units, fit_s, runs_s = [], 0.0, 0.0
+    for m in cfg.models:
+        unit = futures[(vname, m)].result()
+        fit_s += unit["fit_s"]
+        runs_s += unit["runs_s"]
+        for n, (_x, _u, notes) in unit["runs"].items():
+            if notes:
+                res.extrapolated.append({"variant": warn_as, "model": m, "test": n, "warnings": len(notes),
+                                         "first": notes[0]})
+        say(f"        model {m} ({say_as}): fitted in {unit['fit_s']:.1f} s, {len(unit['runs'])} {runs_are} done")
+        units.append((m, unit))
+    return units, {m: unit["info"] for m, unit in units}, fit_s, runs_s
+
+
 def _collect_open_loop(res: _RunResults, cfg, lssvm_f, data, chirp, say, timings) -> None:
     for vname, vspec in cfg.variants.items():
-        fit_s = ff_s = 0.0
-        fitted: dict = {}
-        for m in cfg.models:
-            unit = lssvm_f[(vname, m)].result()
-            fitted[m] = unit["info"]
-            fit_s += unit["fit_s"]
-            ff_s += unit["runs_s"]
-            for n, (x_ff, u_ff, notes) in unit["runs"].items():
+        units, fitted, fit_s, ff_s = _variant_units(res, lssvm_f, vname, cfg, say)
+        for m, unit in units:
+            for n, (x_ff, u_ff, _notes) in unit["runs"].items():
                 res.ff[(vname, m, n)], res.u_ff[(vname, m, n)] = x_ff, u_ff
                 v_true = data[n][1] if n != "chirp" else chirp[1]
                 res.vrmse[(vname, m, n)] = float(np.sqrt(np.mean((u_ff - v_true) ** 2)))
-                if notes:
-                    res.extrapolated.append({"variant": vname, "model": m, "test": n, "warnings": len(notes),
-                                             "first": notes[0]})
-            say(f"        model {m} ({vname}): fitted in {unit['fit_s']:.1f} s, {len(unit['runs'])} feed-forward "
-                "runs done")
         timings["lssvm_fit_s"] = timings.get("lssvm_fit_s", 0.0) + fit_s
         timings["feedforward_runs_s"] = timings.get("feedforward_runs_s", 0.0) + ff_s
         res.variant_info[vname] = {"description": vspec.get("description", ""), "kwargs": vspec["kwargs"],
@@ -973,20 +983,10 @@ def _collect_open_loop(res: _RunResults, cfg, lssvm_f, data, chirp, say, timings
 
 def _collect_closed_loop(res: _RunResults, cfg, closed_f, say, timings) -> None:
     for vname in cfg.closedloop_variants:
-        fit_s = runs_s = 0.0
-        fitted = {}
-        for m in cfg.models:
-            unit = closed_f[(vname, m)].result()
-            fitted[m] = unit["info"]
-            fit_s += unit["fit_s"]
-            runs_s += unit["runs_s"]
-            for n, (x_cl, _r, notes) in unit["runs"].items():
+        units, fitted, fit_s, runs_s = _variant_units(res, closed_f, vname, cfg, say, closed_loop=True)
+        for m, unit in units:
+            for n, (x_cl, _r, _notes) in unit["runs"].items():
                 res.closed[(vname, m, n)] = x_cl
-                if notes:
-                    res.extrapolated.append({"variant": f"{vname} (closed loop)", "model": m, "test": n,
-                                             "warnings": len(notes), "first": notes[0]})
-            say(f"        model {m} ({vname} on the closed loop): fitted in {unit['fit_s']:.1f} s, "
-                f"{len(unit['runs'])} runs done")
         timings["closedloop_fit_s"] = timings.get("closedloop_fit_s", 0.0) + fit_s
         timings["closedloop_runs_s"] = timings.get("closedloop_runs_s", 0.0) + runs_s
         res.closed_info[vname] = {"fit_s": round(fit_s, 2), "runs_s": round(runs_s, 2), "models": fitted}
