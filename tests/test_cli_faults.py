@@ -597,6 +597,17 @@ def _processes_with(marker: str) -> list[int]:
     return found
 
 
+def _stop_trials(p: subprocess.Popen, how: str) -> None:
+    """SIGTERM to the master or Ctrl-C to its process group; the run ends with 143 / 130 and no traceback."""
+    if how == "sigterm-to-master":
+        p.send_signal(signal.SIGTERM)
+    else:
+        os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == (143 if how == "sigterm-to-master" else 130), err
+    assert "Traceback" not in err
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["sigterm-to-master", "ctrl-c-to-group"])
 def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
@@ -611,13 +622,7 @@ def test_hybrid_trials_stop_with_their_workers(tmp_path, how):
     p = cli("hybrid", "--controller", "sample", "--duration", "6.5", "--trials", "200", "--workers", "2",
             "--out", str(out), "--quiet", env={key: value}, start_new_session=True)
     wait_for(lambda: _has_rows(out / "trials.jsonl", 0), timeout=300)
-    if how == "sigterm-to-master":
-        p.send_signal(signal.SIGTERM)
-    else:
-        os.killpg(p.pid, signal.SIGINT)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == (143 if how == "sigterm-to-master" else 130), err
-    assert "Traceback" not in err
+    _stop_trials(p, how)
     wait_for(lambda: not _processes_with(marker), timeout=20)
     s = summary(out)
     assert s["status"] == ("terminated" if how == "sigterm-to-master" else "interrupted")
@@ -641,13 +646,7 @@ def test_hybrid_trials_on_dask_cancel_their_futures(tmp_path, how):
         wait_for(lambda: _has_rows(out / "trials.jsonl", 0) or p.poll() is not None, timeout=300)
         assert p.poll() is None, p.communicate()[1]
         assert scheduler.tasks, "the run's trials are on the cluster"
-        if how == "sigterm-to-master":
-            p.send_signal(signal.SIGTERM)
-        else:
-            os.killpg(p.pid, signal.SIGINT)
-        _, err = p.communicate(timeout=60)
-        assert p.returncode == (143 if how == "sigterm-to-master" else 130), err
-        assert "Traceback" not in err
+        _stop_trials(p, how)
         # a trial already running in a worker thread cannot be stopped inside; it ends within one trial's time
         wait_for(lambda: not scheduler.tasks and not any(w.state.executing_count
                                                          for w in cluster.workers.values()), timeout=60)
