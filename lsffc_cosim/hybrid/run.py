@@ -88,19 +88,32 @@ def validate(setup: HybridSetup) -> None:
         raise InputError(f"seed must be an integer >= 0, got {setup.seed!r}")
 
 
+def _validation_costs(setup: HybridSetup, candidates: dict, what: str, progress: bool) -> tuple[str, dict]:
+    """(best key, {key: J2 of the actuator displacement}) of one run of ``setup`` under the validation record
+    (`validation_record`; same structure, rig, controller and noise seed) per candidate, ``candidates`` = {key:
+    `HybridSetup` fields that differ}; a run that goes unstable costs inf, the first of equal costs wins."""
+    rec = validation_record(setup.record)
+    costs = {}
+    bar = Progress(len(candidates), f"[hybrid] {what} on {rec}", enabled=progress)
+    for i, (key, fields) in enumerate(candidates.items()):
+        run = simulate(replace(setup, record=rec, fastpath="auto", **fields))
+        costs[key] = run.J_actuator["J2"] if run.stable else float("inf")
+        bar.update(i + 1)
+    bar.close()
+    return min(costs, key=costs.get), costs
+
+
 def _select_in_loop(setup: HybridSetup, progress: bool, **train_kwargs):
     """(model, name, {name: J2 of the actuator}) of the `FF_VARIANTS` entry whose closed hybrid loop under the
-    validation record (`validation_record`; same structure, rig, controller and noise seed) tracks best."""
+    validation record tracks best (`_validation_costs`)."""
     from .feedforward import FF_VARIANTS, select_feedforward
 
-    rec = validation_record(setup.record)
-    models, costs = {}, {}
+    models = {}
     for name in FF_VARIANTS:
-        log(f"[hybrid] feed-forward variant {name}, validation run on {rec}", progress)
+        log(f"[hybrid] feed-forward variant {name}", progress)
         models[name] = select_feedforward(name, progress=progress, **train_kwargs)[0]
-        run = simulate(replace(setup, record=rec, feedforward=models[name], fastpath="auto"))
-        costs[name] = run.J_actuator["J2"] if run.stable else float("inf")
-    best = min(costs, key=costs.get)
+    best, costs = _validation_costs(setup, {n: {"feedforward": m} for n, m in models.items()},
+                                    "feed-forward variants in the loop", progress)
     return models[best], best, costs
 
 
@@ -117,15 +130,9 @@ def select_fb_gains(setup: HybridSetup, progress: bool = False) -> dict:
     """kp, ki of `FB_GRID` with the lowest actuator J2 on a validation run (`validation_record`, same scale,
     structure, rig, noise seed and feed-forward); the costs of all candidates."""
     rec = validation_record(setup.record)
-    costs = {}
-    bar = Progress(len(FB_GRID), f"[hybrid] PI correction gains on {rec}", enabled=progress)
-    for i, (kp, ki) in enumerate(FB_GRID):
-        run = simulate(replace(setup, record=rec, fb_kp=kp, fb_ki=ki, fastpath="auto"))
-        costs[f"kp={kp:g},ki={ki:g}"] = run.J_actuator["J2"] if run.stable else float("inf")
-        bar.update(i + 1)
-    bar.close()
-    best = min(range(len(FB_GRID)), key=lambda i: list(costs.values())[i])
-    kp, ki = FB_GRID[best]
+    best, costs = _validation_costs(setup, {f"kp={kp:g},ki={ki:g}": {"fb_kp": kp, "fb_ki": ki} for kp, ki in FB_GRID},
+                                    "PI correction gains", progress)
+    kp, ki = FB_GRID[list(costs).index(best)]
     return {"kp": kp, "ki": ki, "validation_record": rec, "validation_J_actuator_J2": costs,
             "rule": "lowest J2 of the actuator displacement on the validation record"}
 
@@ -191,15 +198,10 @@ def _poly_settings(setup, tau, spacing, training, training_rms, band, plant, var
         # a wider spacing keeps the A/D quantum out of the command but puts the polynomial's largest gain at
         # fs / (2 spacing), which must miss the rig's resonances: measured, on a run under another record
         rec = validation_record(setup.record)
-        costs = {}
-        bar = Progress(len(POLY_SPACINGS), f"[hybrid] poly node spacing on {rec}", enabled=progress)
-        for i, m in enumerate(POLY_SPACINGS):
-            run = simulate(replace(setup, controller="poly", record=rec, poly_tau=float(tau), poly_spacing=m,
-                                   fastpath="auto"))
-            costs[str(m)] = run.J_actuator["J2"] if run.stable else float("inf")
-            bar.update(i + 1)
-        bar.close()
-        spacing = int(min(costs, key=costs.get))
+        best, costs = _validation_costs(
+            setup, {str(m): {"controller": "poly", "poly_tau": float(tau), "poly_spacing": m} for m in POLY_SPACINGS},
+            "poly node spacing", progress)
+        spacing = int(best)
         rule["spacing"] = (f"lowest J2 of the actuator displacement on the validation record {rec} among "
                            f"{', '.join(map(str, POLY_SPACINGS))} samples")
     if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
