@@ -201,3 +201,76 @@ def test_auto_loop_keeps_the_variant_with_the_lowest_validation_loop_cost(tmp_pa
                                  duration=15.0)
     again = simulate(HybridSetup(controller="lssvm", record="kobe", duration=6.0, feedforward=model))
     assert again.J_actuator["J2"] == pytest.approx(costs[sel["chosen"]], rel=1e-12)
+
+
+# the valve's play (half-width valve_hysteresis/2 of the rated command) needs stop operators of xdot with
+# thresholds at or below its half-width in velocity units; Eq. 6 spaces them by max|xdot_train|/(n+1)
+PLAY_VARIANTS = {"stopxdot30-lags160-bl": (30, ("xdot",)), "stopxdot50-lags160-bl": (50, ("xdot",)),
+                 "fig4-50-lags160-bl": (50, ("x", "xdot"))}
+
+
+@pytest.mark.parametrize("name", ["stopxdot30-lags160-bl", "stopxdot50-lags160-bl",
+                                  pytest.param("fig4-50-lags160-bl", marks=pytest.mark.slow)])
+def test_play_resolving_variants_have_their_feature_layout_and_eq6_thresholds(name):
+    from lsffc_cosim.hybrid.feedforward import DEFAULT_MODEL, FF_VARIANTS, HF_NOISE_STD
+    from lsffc_cosim.learning.inverse import InverseHysteresisModel
+
+    n, stops = PLAY_VARIANTS[name]
+    spec = FF_VARIANTS[name]
+    assert spec["train"] == {"hf_noise_std": HF_NOISE_STD}   # band-limited training, as the other -bl variants
+    params = {**DEFAULT_MODEL, **spec["model"], "tune": False, "gamma": 1e3}
+    t = np.arange(int(2 * FS)) / FS
+    x = 1e-3 * np.sin(2 * np.pi * 1.3 * t) + 3e-4 * np.sin(2 * np.pi * 7.1 * t + 0.4)
+    m = InverseHysteresisModel(**params).fit(x, np.gradient(x, 1 / FS), 1 / FS)
+    want = ["x", "xdot", *(f"stop_{s}_{i}" for s in stops for i in range(1, n + 1)),
+            *(f"x_lag{j}" for j in range(1, 161))]
+    assert m.feature_names_ == want
+    # the filtered derivative of the feature builder, written out: backward difference through a first-order
+    # low-pass at derivative_cutoff_hz, y_-1 = 0
+    a = np.exp(-2 * np.pi * DEFAULT_MODEL["derivative_cutoff_hz"] / FS)
+    d = np.r_[0.0, np.diff(x) * FS]
+    y, v = 0.0, np.empty_like(d)
+    for k, dk in enumerate(d):
+        y = a * y + (1 - a) * dk
+        v[k] = y
+    banks = m.features_.banks_
+    assert np.allclose(banks["xdot"].thresholds_, np.arange(1, n + 1) / (n + 1) * np.max(np.abs(v)), rtol=1e-12)
+    if "x" in stops:
+        assert np.allclose(banks["x"].thresholds_, np.arange(1, n + 1) / (n + 1) * np.max(np.abs(x)), rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_lab25kn_play_half_width_lies_between_the_smallest_thresholds_of_10_and_50_operators():
+    # lab25kn's valve play in velocity units (no-load speed k_q / A per rated command) against Eq. 6's smallest
+    # threshold on the hybrid training record of El Centro x 0.4 (training auto). The bound is taken on the
+    # excitation x_ref (peak velocity 0.148 m/s); the rig's measured response, whose derivative the model's
+    # thresholds are fitted on, peaks at 0.122 m/s (lags behind, and so rounds off, the excitation's peaks)
+    from lsffc_cosim.hybrid.run import _training_level
+    from lsffc_cosim.plant.params import load_params
+
+    p = load_params("lab25kn")
+    half_width = p["valve_hysteresis"] / 2 * p["k_q"] / p["A"]
+    assert half_width == pytest.approx(2.14e-3, rel=0.01)
+    setup = HybridSetup(controller="lssvm", plant="lab25kn", plant_variant="hysteretic")
+    rms, band = _training_level(setup, "auto", "auto")
+    vmax = np.max(np.abs(np.gradient(training_signal("bln", rms, band, fs=FS), 1 / FS)))
+    assert vmax / 11 > 2 * half_width          # stopxdot10: coarser than the play
+    assert vmax / 51 < 1.5 * half_width        # stopxdot50: at the play's scale
+
+
+def test_feed_forward_selections_see_every_variant(monkeypatch):
+    # "auto-loop" runs every FF_VARIANTS entry (the play-resolving ones included) in the validation loop
+    import lsffc_cosim.hybrid.feedforward as ff
+    import lsffc_cosim.hybrid.run as run
+
+    trained, judged = [], {}
+    monkeypatch.setattr(ff, "select_feedforward", lambda name, **kw: (trained.append(name) or f"model-{name}",
+                                                                       name, {}))
+    def costs(setup, candidates, what, progress):
+        judged.update(candidates)
+        return list(candidates)[-1], {k: 1.0 for k in candidates}
+    monkeypatch.setattr(run, "_validation_costs", costs)
+    model, best, _ = run._select_in_loop(HybridSetup(controller="lssvm"), False)
+    assert trained == list(ff.FF_VARIANTS) and set(PLAY_VARIANTS) <= set(trained)
+    assert {k: v["feedforward"] for k, v in judged.items()} == {n: f"model-{n}" for n in ff.FF_VARIANTS}
+    assert best == list(ff.FF_VARIANTS)[-1] and model == f"model-{best}"

@@ -60,6 +60,19 @@ FF_VARIANTS: dict[str, dict] = {
     # command, i.e. by the velocity, so the hysteresis memory of the inverse sits on xdot
     "stopxdot10-lags160-bl": {"model": {"lags": 160, "n_operators": 10, "stop_inputs": ("xdot",)},
                               "train": {"hf_noise_std": HF_NOISE_STD}},
+    # finer thresholds (Eq. 6: r_i = i/(n+1) max|xdot_train|): the valve's play (half-width valve_hysteresis/2 of
+    # the rated command, ~2 mm/s of no-load speed on lab25kn) makes the command jump at every reversal of the
+    # velocity trend, which only a threshold at or below that half-width reproduces; stopxdot10's smallest is
+    # max|xdot_train|/11 (11 mm/s on lab25kn under El Centro x 0.4, training auto), 30 and 50 operators put it at
+    # 3.9 and 2.4 mm/s
+    "stopxdot30-lags160-bl": {"model": {"lags": 160, "n_operators": 30, "stop_inputs": ("xdot",)},
+                              "train": {"hf_noise_std": HF_NOISE_STD}},
+    "stopxdot50-lags160-bl": {"model": {"lags": 160, "n_operators": 50, "stop_inputs": ("xdot",)},
+                              "train": {"hf_noise_std": HF_NOISE_STD}},
+    # the paper's Fig. 4 layout (stop operators of x and of xdot) band-limited: the stops of x hold the direction
+    # of the last movement, which the seal friction's sign follows (a Dahl-like memory of x)
+    "fig4-50-lags160-bl": {"model": {"lags": 160, "n_operators": 50, "stop_inputs": ("x", "xdot")},
+                           "train": {"hf_noise_std": HF_NOISE_STD}},
 }
 FF_DEFAULT = "linear-lags40"
 
