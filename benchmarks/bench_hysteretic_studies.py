@@ -17,8 +17,10 @@ Runs (each through the CLI's library entry, results kept under --out, default a 
   (<= 5 %), for the benchmark's sample and poly controllers as published, poly with its delay and node spacing
   identified on the rig, the linear feed-forward, the band-limited variants and the best (auto) LS-SVM, with and
   without the PI correction (`lssvm+fb`), trained as before and with the training level/band from the predicted
-  target (`training_rms`/`training_band` "auto"). ``--only hybrid --hybrid-plant benchmark2020:linear`` gives the
-  same rows on the benchmark's own transfer system.
+  target (`training_rms`/`training_band` "auto"), and the variants whose stop-operator thresholds reach the
+  valve play's scale (stopxdot30/50, fig4-50; rows 18-20). ``--only hybrid --hybrid-plant benchmark2020:linear``
+  gives the same rows on the benchmark's own transfer system. Which hysteretic element costs what:
+  `benchmarks/bench_hybrid_plant_ablation.py`.
 
 Timings are wall-clock on this machine; they are upper bounds when other work shares the cores (the table prints
 the load average).
@@ -60,6 +62,14 @@ HYBRID_ROWS = (
     ("LS-SVM best in the loop (auto-loop), training auto", {"controller": "lssvm", "ff_variant": "auto-loop", **AUTO}),
     ("LS-SVM best in the loop (auto-loop) + fb gains auto, training auto",
      {"controller": "lssvm+fb", "ff_variant": "auto-loop", "fb_gains": "auto", **AUTO}),
+    # candidates with stop-operator thresholds at the valve play's scale (and the Fig. 4 layout for the friction's
+    # sign); auto-loop above chooses among them on the validation record
+    ("stopxdot30-lags160-bl + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "stopxdot30-lags160-bl", "fb_gains": "auto", **AUTO}),
+    ("stopxdot50-lags160-bl + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "stopxdot50-lags160-bl", "fb_gains": "auto", **AUTO}),
+    ("fig4-50-lags160-bl + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "fig4-50-lags160-bl", "fb_gains": "auto", **AUTO}),
 )
 
 

@@ -1,0 +1,114 @@
+"""Which of lab25kn's hysteretic elements the hybrid feed-forward leaves as error: the same controller configuration
+on copies of the parameter set with one element removed (issue 12, part 4 diagnosis).
+
+    .venv/bin/python benchmarks/bench_hybrid_plant_ablation.py [--out DIR] [--ff-variant NAME] [--kp 1 --ki 10]
+        [--only NAME,...]
+
+Benchmark case 1, El Centro x 0.4, `lssvm+fb` with the feed-forward variant and PI gains given (default: what the
+automatic pipeline `--ff-variant auto-loop --fb-kp auto` chose on lab25kn, stopxdot10-lags160-bl, kp 1, ki 10),
+training level and band "auto". Each copy is retrained on its own rig (the feed-forward learns the plant it
+drives), the gains stay fixed so that only the plant differs. The copies are written to the output folder; the
+shipped sets are not changed. Rows: the set as shipped; valve play off (valve_hysteresis = 0); valve threshold off;
+both off; seal friction off (F_c = F_s = c_seal = 0); all four off; and the `linear` and `nonlinear` variants of
+the same set. Columns: J2, the noise floor, J2 above it, J_actuator (J2 of the noise-free actuator displacement),
+J4, and the spectrum of the noise-free error x - x_t split into bands (each band's share of J_actuator, %; their
+squares add up to J_actuator^2). Timings are wall-clock and upper bounds under load (the table prints the load).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+#: (label, parameter overrides, variant); None: the shipped set
+COPIES = (
+    ("as shipped", None, "hysteretic"),
+    ("valve play off", {"valve_hysteresis": 0.0}, "hysteretic"),
+    ("valve threshold off", {"valve_threshold": 0.0}, "hysteretic"),
+    ("valve play + threshold off", {"valve_hysteresis": 0.0, "valve_threshold": 0.0}, "hysteretic"),
+    ("seal friction off", {"F_c": 0.0, "F_s": 0.0, "c_seal": 0.0}, "hysteretic"),
+    ("valve and friction off", {"valve_hysteresis": 0.0, "valve_threshold": 0.0, "F_c": 0.0, "F_s": 0.0,
+                                "c_seal": 0.0}, "hysteretic"),
+    ("linear variant", None, "linear"),
+    ("nonlinear variant", None, "nonlinear"),
+)
+BANDS = ((0.0, 2.0), (2.0, 6.0), (6.0, 20.0), (20.0, 60.0), (60.0, None))
+
+
+def band_shares(e: np.ndarray, ref: np.ndarray, fs: float) -> list[float]:
+    """100 std(e restricted to each band of `BANDS`) / std(ref) (Parseval on the mean-free FFT)."""
+    E = np.abs(np.fft.rfft(e - np.mean(e))) ** 2
+    f = np.fft.rfftfreq(e.size, 1 / fs)
+    scale = 100 * np.std(e) / np.std(ref) / math.sqrt(np.sum(E))
+    return [scale * math.sqrt(np.sum(E[(f >= lo) & (f < (np.inf if hi is None else hi))])) for lo, hi in BANDS]
+
+
+def write_copy(out: Path, label: str, overrides: dict) -> Path:
+    from lsffc_cosim.plant.params import resolve
+
+    src = json.loads(resolve("lab25kn").read_text())
+    src["name"] = "lab25kn-" + label.replace(" ", "-").replace("+", "and")
+    src["description"] = f"diagnosis copy of lab25kn ({label}): " + src["description"]
+    for k, v in overrides.items():
+        src["parameters"][k] = {**src["parameters"][k], "value": v, "source": f"diagnosis: {label}"}
+    path = out / f"{src['name']}.json"
+    path.write_text(json.dumps(src, indent=1))
+    return path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=None, help="keep the copies and runs here (default: a temporary folder)")
+    ap.add_argument("--ff-variant", default="stopxdot10-lags160-bl")
+    ap.add_argument("--kp", type=float, default=1.0)
+    ap.add_argument("--ki", type=float, default=10.0)
+    ap.add_argument("--only", default=None, help="labels of COPIES to run, comma-separated (default all)")
+    args = ap.parse_args(argv)
+    from lsffc_cosim.hybrid.run import run_hybrid
+
+    tmp = None
+    if args.out is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bench-ablation-")
+        out = Path(tmp.name)
+    else:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+    only = None if args.only is None else set(args.only.split(","))
+    rows = []
+    for i, (label, overrides, variant) in enumerate(COPIES):
+        if only is not None and label not in only:
+            continue
+        plant = "lab25kn" if overrides is None else str(write_copy(out, label, overrides))
+        run_dir = out / f"run-{i:02d}"
+        s = run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm+fb", out_dir=run_dir,
+                       progress=False, plant=plant, variant=variant, ff_variant=args.ff_variant,
+                       training_rms="auto", training_band="auto", fb_kp=args.kp, fb_ki=args.ki)
+        if not s.get("stable"):
+            rows.append([label, variant, "unstable"])
+            continue
+        z = np.load(run_dir / "nominal.npz", allow_pickle=False)
+        J, floor = s["J"], s["noise_floor_J2_pct"]
+        above = math.sqrt(max(J["J2"] ** 2 - floor ** 2, 0.0))
+        b = band_shares(z["x_act"] - z["x_t"], z["x_t"], s["setup"]["fs"])
+        rows.append([label, variant, *(f"{v:.3f}" for v in (J["J2"], floor, above, s["J_actuator"]["J2"],
+                                                           J["J4"])), *(f"{v:.2f}" for v in b)])
+        print("# " + " | ".join(rows[-1]), flush=True)
+    heads = [f"{lo:g}-{hi:g} Hz" if hi else f"> {lo:g} Hz" for lo, hi in BANDS]
+    print(f"\nload average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; {args.ff_variant} + PI "
+          f"(kp {args.kp:g}, ki {args.ki:g}), training auto, case 1, El Centro x 0.4")
+    print("\n| lab25kn | variant | J2 | floor | above floor | J_actuator | J4 | " + " | ".join(heads) + " |")
+    print("|---" * (7 + len(BANDS)) + "|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+    if tmp is not None:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
