@@ -11,7 +11,9 @@ Runs (each through the CLI's library entry, results kept under --out, default a 
   open loop and with the P loop closed around it, and the best variant fitted on the closed inner loop (the same
   targets), the P loop alone and the PIDF; the study's run time (<= 180 s on 2 cores);
 * experimental study (`paper experimental --plant hifij-hysteretic --variant hysteretic`): the best LS-SVM
-  variant's max steady NE over the test sets of Models 1-4 (target <= 3 %);
+  variant's max steady NE over the test sets of Models 1-4 (target <= 3 %), every variant's, and the variant the
+  other selection rule would have picked; ``--only experimental-attribution`` runs the same study on a copy of the
+  set with valve_hysteresis = 0 (what the valve's hysteresis costs; not part of the default run);
 * hybrid, benchmark Case 1, El Centro x 0.4, `lab25kn` hysteretic in place of the transfer system: J2, J2 above
   the noise floor sqrt(J2^2 - floor^2) (target <= 1 %), J2 of the noise-free actuator displacement (<= 1 %), J4
   (<= 5 %), for the benchmark's sample and poly controllers as published, poly with its delay and node spacing
@@ -140,23 +142,56 @@ def _selection_rows(name: str, s: dict) -> list[list]:
     return out
 
 
-def experimental(out: Path, quick: bool) -> list[list]:
-    from lsffc_cosim.paper.experimental import run_experimental_study
+def _without_valve_hysteresis(src: str, out: Path) -> Path:
+    """A copy of the parameter set ``src`` with valve_hysteresis = 0 (everything else equal), as a user FILE."""
+    from lsffc_cosim.plant.params import resolve
 
-    s = run_experimental_study(out / "experimental-hifij-hysteretic", quick=quick, progress=False,
-                               plant="hifij-hysteretic", variant="hysteretic")
+    doc = json.loads(resolve(src).read_text())
+    doc["name"] = f"{src}-no-valve-hysteresis"
+    doc["parameters"]["valve_hysteresis"]["value"] = 0.0
+    doc["parameters"]["valve_hysteresis"]["source"] = "bench_hysteretic_studies: switched off (attribution run)"
+    path = out / f"{doc['name']}.json"
+    path.write_text(json.dumps(doc, indent=1))
+    return path
+
+
+def experimental(out: Path, quick: bool, plant: str = "hifij-hysteretic", tag: str = "") -> list[list]:
+    from lsffc_cosim.paper.experimental import run_experimental_study
+    from lsffc_cosim.paper.experimental_protocols import VARIANTS
+
+    name = f"experimental {Path(plant).stem}{tag}"
+    s = run_experimental_study(out / f"experimental-{Path(plant).stem}", quick=quick, progress=False,
+                               plant=plant, variant="hysteretic")
     tg = s["targets"]
     t7 = [r for r in s["rows"] if r["in_table7"]]
-    ffp = [r.get("ff_best_p_max_steady_ne_pct") for r in t7 if r.get("ff_best_p_max_steady_ne_pct") is not None]
-    return [
-        ["experimental hifij-hysteretic", "Table 6 configuration, max over Models 1-4 (%)", "(paper: 12.85)",
+    # protocols faster than the actuator's no-load speed cannot be tracked by any controller (the report flags them)
+    ffp = [r.get("ff_best_p_max_steady_ne_pct") for r in t7
+           if r.get("ff_best_p_max_steady_ne_pct") is not None and not r.get("beyond_nominal_speed")]
+    rows = [
+        [name, "Table 6 configuration, max over Models 1-4 (%)", "(paper: 12.85)",
          _fmt(tg["models_1_4_max_steady_ne_pct"]), tg["met"]],
-        ["experimental hifij-hysteretic", "best LS-SVM variant, max over Models 1-4 (%)", "<= 3",
+        [name, f"best LS-SVM variant ({s.get('selection', 'blocked-cv')}), max over Models 1-4 (%)", "<= 3",
          _fmt(tg["best_models_1_4_max_steady_ne_pct"]), tg["best_met"]],
-        ["experimental hifij-hysteretic", "rig tracking, best FF + P loop, max over Models 1-4 (%)", "(report)",
-         _fmt(max(ffp) if ffp else None), None],
-        ["experimental hifij-hysteretic", "whole study (s)", "(report)", _fmt(s["elapsed_s"], 1), None],
     ]
+    picks = {i["model"]: i.get("blocked_cv_pick") for i in s["models"] if i.get("blocked_cv_pick")}
+    if picks and s.get("selection") != "blocked-cv":
+        worst = max(r[f"lssvm_{picks[r['model']]}_max_steady_ne_pct"] for r in t7)
+        rows.append([name, "variant picked by blocked-cv instead, max over Models 1-4 (%)", "(report)",
+                     _fmt(worst), None])
+    for v in VARIANTS:
+        rows.append([name, f"{v} for every model, max over Models 1-4 (%)", "(report)",
+                     _fmt(max(r[f"lssvm_{v}_max_steady_ne_pct"] for r in t7)), None])
+    rows += [[name, "rig tracking, best FF + P loop, max over Models 1-4 within the no-load speed (%)", "(report)",
+              _fmt(max(ffp) if ffp else None), None],
+             [name, "whole study (s)", "(report)", _fmt(s["elapsed_s"], 1), None]]
+    return rows
+
+
+def experimental_attribution(out: Path, quick: bool) -> list[list]:
+    """The experimental study again on hifij-hysteretic with valve_hysteresis = 0: what the valve's hysteresis
+    costs the Table 7 figures (the plant of the study itself is never changed)."""
+    return experimental(out, quick, str(_without_valve_hysteresis("hifij-hysteretic", out)),
+                        " (valve hysteresis 0)")
 
 
 def hybrid(out: Path, quick: bool, plant: str = "lab25kn", variant: str = "hysteretic", only=None) -> list[list]:
@@ -208,7 +243,7 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
     hp, _, hv = args.hybrid_plant.partition(":")
     only = None if args.hybrid_rows is None else {int(i) for i in args.hybrid_rows.split(",")}
-    parts = {"numerical": numerical, "experimental": experimental,
+    parts = {"numerical": numerical, "experimental": experimental, "experimental-attribution": experimental_attribution,
              "hybrid": lambda o, q: hybrid(o, q, hp, hv or "linear", only)}
     rows = []
     t0 = time.perf_counter()

@@ -128,6 +128,7 @@ def test_perturbation_of_another_set_is_the_same_relative_change():
     (["paper", "numerical", "--voltage-scale", "-2"], "voltage_scale"),
     (["paper", "experimental", "--variant", "bogus"], "--variant"),
     (["paper", "experimental", "--plant", "no-such-set"], "no-such-set"),
+    (["paper", "experimental", "--selection", "loo"], "--selection"),
     (["hybrid", "--plant", "no-such-set"], "no-such-set"),
     (["hybrid", "--variant", "bogus"], "--variant"),
     (["hybrid", "--ff-variant", "bogus"], "--ff-variant"),

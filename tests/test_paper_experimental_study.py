@@ -125,3 +125,55 @@ def test_log_of_the_wrong_protocol_is_refused(tmp_path):
     (tmp_path / "data09.csv").write_text("# p_gain = 4\ntime,v_ref,v_fdbk\ns,V,V\n" + rows + "\n")
     with pytest.raises(ValueError, match=r"data09.csv.*oscillates at 2 Hz.*1 Hz protocol"):
         run_experimental_study(tmp_path / "o", log_dir=tmp_path, progress=False)
+
+
+@pytest.mark.slow
+def test_record_cv_uses_only_training_records_and_picks_its_minimum(rig_study):
+    """record-cv (the default rule): each variant fitted on one training record predicts the other's command; the
+    pick is the lowest geometric mean, computed without any test record (a records dict holding only the two
+    training records is enough), and equal to refitting by hand; blocked-cv's pick is kept beside it."""
+    from lsffc_cosim.paper.experimental import make_model, prepare_record, record_cv
+    from lsffc_cosim.paper.experimental_protocols import MODELS, STEADY_SKIP_CYCLES, VARIANTS
+    from lsffc_cosim.paper.logs import read_log
+    from lsffc_cosim.paper.metrics import max_steady_ne_pct
+
+    out, s = rig_study
+    info = next(i for i in s["models"] if i["model"] == 3)
+    gm = {v: d["record_cv_gm_pct"] for v, d in info["variants"].items()}
+    assert set(gm) == set(VARIANTS) and s["selection"] == "record-cv"
+    assert info["best_variant"] == min(gm, key=gm.get)
+    cv = {v: d["cv_cost_v2"] for v, d in info["variants"].items()}
+    assert info["blocked_cv_pick"] == min(cv, key=cv.get)
+    assert all(r["best_variant"] == info["best_variant"] for r in s["rows"] if r["model"] == 3)
+
+    spec = MODELS[3]
+    recs = {d: prepare_record(d, read_log(out / "logs" / f"data{d}.csv")) for d in spec.train}  # no Data #16
+    dt = recs[15].log.dt
+    got = record_cv(spec, recs, dt, quick=True, seed=0, **VARIANTS["linear-lags5"])
+    assert [(f["fit"], f["heldout"]) for f in got["folds"]] == [(15, 17), (17, 15)]
+    assert got["folds"] == info["variants"]["linear-lags5"]["record_cv_folds"]
+    for f in got["folds"]:  # the same held-out error, refitted here
+        m = make_model(spec, True, 0, **VARIANTS["linear-lags5"]).fit([recs[f["fit"]].v_fdbk],
+                                                                      [recs[f["fit"]].v_cmd], dt)
+        h = recs[f["heldout"]]
+        ne = max_steady_ne_pct(h.t, h.v_cmd, m.predict(h.v_fdbk, dt), h.period, STEADY_SKIP_CYCLES)
+        assert f["max_steady_ne_pct"] == pytest.approx(ne, abs=1e-4)
+    a, b = (f["max_steady_ne_pct"] for f in got["folds"])
+    assert got["gm_pct"] == pytest.approx(np.sqrt(a * b), abs=1e-4)
+    assert "record-cv" in (out / "table7.md").read_text()
+
+
+@pytest.mark.slow
+def test_blocked_cv_selection_and_bad_selection(rig_study, tmp_path):
+    """--selection blocked-cv picks by the variants' own CV costs (the historical rule, no record-cv fits);
+    an unknown rule is refused before anything runs (the CLI's exit 2: test_paper_any_plant)."""
+    out, _ = rig_study
+    s = run_experimental_study(tmp_path / "b", log_dir=out / "logs", quick=True, progress=False,
+                               selection="blocked-cv")
+    info = next(i for i in s["models"] if i["model"] == 3)
+    cv = {v: d["cv_cost_v2"] for v, d in info["variants"].items()}
+    assert info["best_variant"] == min(cv, key=cv.get) == info["blocked_cv_pick"]
+    assert all("record_cv_gm_pct" not in d for d in info["variants"].values())
+    with pytest.raises(ValueError, match="--selection"):
+        run_experimental_study(tmp_path / "c", log_dir=out / "logs", progress=False, selection="loo")
+    assert not (tmp_path / "c").exists()

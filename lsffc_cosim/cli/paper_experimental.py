@@ -6,6 +6,7 @@ Registered by `lsffc_cosim.cli.paper` (``register(study_subparsers)``); all the 
 from __future__ import annotations
 
 from ..progress import log
+from ..paper.experimental_protocols import SELECTIONS
 from .options import add_output_arguments, seed
 
 DESCRIPTION = """\
@@ -20,7 +21,8 @@ Then: band-pass 0.1-10 Hz (zero phase), LS-SVM Models 1-8 of Table 6 predicting 
 feedback voltage, Table 7, kernel and neuron sensitivity with timings, and (rig only) feed-forward on the rig.
 --plant/--variant put another actuator in the rig (its stroke x_max maps onto +-10 V and Table 5's amplitudes
 scale with it). Each of Models 1-4 is also fitted with the linear-lags5 and Fig. 4 input layers and the best one
-chosen on its training CV cost; on the rig every model runs as feed-forward with and without the P loop.
+chosen on its training records only (--selection); on the rig every model runs as feed-forward with and without
+the P loop.
 Writes table7.md, table7.csv, fig15-25 PNGs and summary.json into --out. About 2-3 minutes (--quick: ~30 s)."""
 
 
@@ -34,6 +36,10 @@ def register(study_subparsers) -> None:
     p.add_argument("--quick", action="store_true", help="reduced configuration: shorter records, lighter RBF tuning")
     p.add_argument("--seed", type=seed, default=0, help="seed of the rig's noise and of the tuning (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    p.add_argument("--selection", choices=tuple(SELECTIONS), default=None,
+                   help="rule picking each model's best variant on its training records: record-cv (default: fit "
+                        "on one training record, predict the other, both ways) or blocked-cv (the variant's own "
+                        "10-fold blocked CV cost)")
     from .plant_options import add_plant_options
 
     add_plant_options(p, None, None, "the virtual rig's actuator", "hifij", "nonlinear")
@@ -44,7 +50,7 @@ def _run(args) -> int:
     from ..paper.experimental import run_experimental_study
 
     s = run_experimental_study(args.out, log_dir=args.log_dir, quick=args.quick, progress=not args.quiet,
-                               seed=args.seed, plant=args.plant, variant=args.variant)
+                               seed=args.seed, plant=args.plant, variant=args.variant, selection=args.selection)
     quiet = args.quiet
     for r in s["rows"]:
         if r["in_table7"]:

@@ -17,7 +17,10 @@ Pipeline, each step a plain value handed to the next:
    it by Eq. 8 (``v_cmd = 4 (v_ref - v_fdbk)`` where unsaturated), so neither can enter a model that has to run
    without the loop (feed-forward): we leave both out, and report Model 2 with the reference voltage as an extra
    input for comparison (``reference_voltage_input_check``). Kernel and neurons as in Table 6; gamma (and sigma^2 for
-   RBF) by CSA + Nelder-Mead on 10-fold blocked CV (`lsffc_cosim.learning`).
+   RBF) by CSA + Nelder-Mead on 10-fold blocked CV (`lsffc_cosim.learning`). Models 1-4 are also fitted with
+   the other input layers of `VARIANTS`; each model's best one is chosen on its training records only
+   (``selection``, `SELECTIONS`): by default ``record-cv`` (fitted on one training record, the prediction of the
+   other's command, both ways), or ``blocked-cv`` (the variant's own CV cost, kept as ``blocked_cv_pick``).
 4. **Table 7**: every model tested on the records of its frequency; max |NE| (Eq. 7, normalized by the filtered
    reference command) over the steady state (`metrics.steady_state_mask`: two cycles after the window start,
    i.e. from the third cycle of the record on). Also against the raw (unfiltered) logged command.
@@ -49,8 +52,8 @@ from ..progress import Progress, log
 from ..threads import single_thread
 from . import experimental_report, filtering
 from .experimental_protocols import (CYCLES, CYCLES_QUICK, FF_RUNS, FF_SKIP, MODELS, PAPER_MEANS, PAPER_TABLE7,
-                                     PAPER_VARIANT, PROTOCOLS, SKIP_CYCLES, STEADY_SKIP_CYCLES, TARGET_PCT,
-                                     VARIANTS, Table6Model, record_duration)
+                                     PAPER_VARIANT, PROTOCOLS, SELECTION_DEFAULT, SELECTIONS, SKIP_CYCLES,
+                                     STEADY_SKIP_CYCLES, TARGET_PCT, VARIANTS, Table6Model, record_duration)
 from .logs import RigLog, find_logs, log_filename, read_log, write_log
 from .metrics import max_steady_ne_pct
 
@@ -179,16 +182,40 @@ def dominant_frequency(x, fs: float) -> float:
 
 
 # ---------------------------------------------------------------------------------------------------- models
-def select_variant(models: dict) -> tuple[str, dict]:
-    """(name, {name: CV cost}) of the variant with the lowest training-data CV cost among fitted ``models``."""
+def select_variant(models: dict, record_cv: dict | None = None) -> tuple[str, dict]:
+    """(name, {name: criterion}) of the best variant among fitted ``models`` on training data only.
+
+    Without ``record_cv``: the lowest CV cost of each variant's own hyper-parameter search (``blocked-cv``); with
+    it ({name: `record_cv` result}): the lowest geometric mean of the held-out NE (``record-cv``)."""
     costs = {}
     for name, model in models.items():
-        c = (getattr(model, "tuning_", None) or {}).get("best_cost")
+        c = (record_cv[name]["gm_pct"] if name in record_cv else None) if record_cv is not None else \
+            (getattr(model, "tuning_", None) or {}).get("best_cost")
         if c is not None and math.isfinite(c):
             costs[name] = float(c)
     if not costs:
         return PAPER_VARIANT, {}
     return min(costs, key=costs.get), costs
+
+
+def record_cv(spec: Table6Model, records: dict[int, "Record"], dt: float, quick=False, seed: int = 0,
+              **overrides) -> dict:
+    """``record-cv`` of one variant of ``spec``: fitted on each of its two training records alone, the max steady
+    NE (Eq. 7) of its prediction of the other record's filtered command; their geometric mean. Training records
+    only: a test set never enters."""
+    if len(spec.train) != 2:
+        raise ValueError(f"record-cv needs two training records, Model {spec.number} has {len(spec.train)}")
+    folds = []
+    for fit, held in (spec.train, spec.train[::-1]):
+        r, h = records[fit], records[held]
+        model = make_model(spec, quick, seed, **overrides).fit([r.v_fdbk], [r.v_cmd], dt)
+        v, _ = _predict(model, h.v_fdbk, dt)
+        folds.append({"fit": fit, "heldout": held,
+                      "max_steady_ne_pct": round(max_steady_ne_pct(h.t, h.v_cmd, v, h.period, STEADY_SKIP_CYCLES),
+                                                 4)})
+    nes = [f["max_steady_ne_pct"] for f in folds]
+    gm = math.exp(float(np.mean(np.log(np.maximum(nes, 1e-12))))) if all(map(math.isfinite, nes)) else math.inf
+    return {"folds": folds, "gm_pct": round(gm, 4)}
 
 
 def make_model(spec: Table6Model, quick: bool = False, seed: int = 0, **overrides):
@@ -224,23 +251,29 @@ def _step_time_us(model, x, n=400) -> float:
 
 # ---------------------------------------------------------------------------------------------------- study
 def run_experimental_study(out_dir, log_dir=None, quick: bool = False, progress: bool = True,
-                           seed: int = 0, datasets=None, plant=None, variant: str | None = None) -> dict:
+                           seed: int = 0, datasets=None, plant=None, variant: str | None = None,
+                           selection: str | None = None) -> dict:
     """The whole §4.3 study into ``out_dir`` (see the module docstring); returns the summary dict.
 
     ``quick``: shorter records (4-9 cycles) and a lighter RBF tuning. ``datasets``: run only these Table 5
     protocols on the rig (models whose training data are missing are skipped, and tests without data left out).
     ``plant`` / ``variant``: the rig's actuator (parameter-set name or JSON file; default hifij, nonlinear).
+    ``selection``: the rule that picks each of Models 1-4's best variant (`SELECTIONS`, default ``record-cv``).
 
     Writes ``table7.md``, ``table7.csv``, ``fig15_*.png`` ... ``fig24_*.png`` (+ ``fig25_feedforward.png`` on the
     rig), ``summary.json``, and on the rig the generated logs under ``logs/``.
     """
-    args = (out_dir, log_dir, quick, progress, seed, datasets, plant, variant)
+    selection = SELECTION_DEFAULT if selection is None else selection
+    if selection not in SELECTIONS:
+        raise InputError(f"--selection must be one of {', '.join(SELECTIONS)}, got {selection!r}")
+    args = (out_dir, log_dir, quick, progress, seed, datasets, plant, variant, selection)
     # the LS-SVM solves are many small dense systems: one thread is several times faster on a shared machine
     with single_thread(user_api=None, rescan=True):
         return _run(*args)
 
 
-def _run(out_dir, log_dir, quick, progress, seed, datasets, plant=None, variant=None) -> dict:
+def _run(out_dir, log_dir, quick, progress, seed, datasets, plant=None, variant=None,
+         selection=SELECTION_DEFAULT) -> dict:
     t_start = time.perf_counter()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -263,9 +296,9 @@ def _run(out_dir, log_dir, quick, progress, seed, datasets, plant=None, variant=
     rows, model_info, fitted, predictions = [], [], {}, {}
     bar = Progress(len(models), "[experimental] LS-SVM models (Table 6)", enabled=progress)
     for i, spec in enumerate(models):
-        variants, fit_times = _fit_variants(spec, records, dt, quick, seed)
+        variants, fit_times, rcv = _fit_variants(spec, records, dt, quick, seed, selection)
         fitted[spec.number] = variants
-        info = _test_model(spec, variants, fit_times, records, dt, rows, predictions)
+        info = _test_model(spec, variants, fit_times, records, dt, rows, predictions, rcv)
         model_info.append(info)
         bar.update(i + 1, f"Model {spec.number} fit {sum(fit_times.values()):.1f} s")
     bar.close()
@@ -282,7 +315,7 @@ def _run(out_dir, log_dir, quick, progress, seed, datasets, plant=None, variant=
         _feedforward(rows, fitted, records, rig, quick, seed, progress, pidf.parameters)
 
     # reports
-    summary = _summary(source, quick, seed, rows, model_info, skipped, leak, pidf, rig, fitted, dt)
+    summary = _summary(source, quick, seed, rows, model_info, skipped, leak, pidf, rig, fitted, dt, selection)
     summary["elapsed_s"] = round(time.perf_counter() - t_start, 1)
     experimental_report.write_table7(out, summary)
     summary["figures"] = experimental_report.write_figures(out, summary, records, predictions)
@@ -316,9 +349,11 @@ def _acquire_records(out: Path, log_dir, datasets, plant, variant, quick, seed, 
     return records, rig, source
 
 
-def _fit_variants(spec: Table6Model, records: dict[int, Record], dt: float, quick, seed) -> tuple[dict, dict]:
+def _fit_variants(spec: Table6Model, records: dict[int, Record], dt: float, quick, seed,
+                  selection: str = SELECTION_DEFAULT) -> tuple[dict, dict, dict | None]:
     """Step 3: the Table 6 model (and, for Models 1-4, every `VARIANTS` entry) fitted on its training records;
-    ({variant: model}, {variant: fit time in s})."""
+    ({variant: model}, {variant: fit time in s}, {variant: `record_cv`} with ``record-cv`` for Models 1-4, else
+    None). A variant's fit time includes its record-cv fits."""
     train = [records[d] for d in spec.train]
     variants = {PAPER_VARIANT: make_model(spec, quick, seed)}
     if spec.in_table7:
@@ -328,17 +363,25 @@ def _fit_variants(spec: Table6Model, records: dict[int, Record], dt: float, quic
         t1 = time.perf_counter()
         model.fit([r.v_fdbk for r in train], [r.v_cmd for r in train], dt)
         fit_times[name] = time.perf_counter() - t1
-    return variants, fit_times
+    rcv = None
+    if spec.in_table7 and selection == "record-cv":
+        rcv = {}
+        for name in variants:
+            t1 = time.perf_counter()
+            rcv[name] = record_cv(spec, records, dt, quick, seed, **VARIANTS[name])
+            fit_times[name] += time.perf_counter() - t1
+    return variants, fit_times, rcv
 
 
 def _test_model(spec: Table6Model, variants: dict, fit_times: dict, records: dict[int, Record], dt: float,
-                rows: list, predictions: dict) -> dict:
+                rows: list, predictions: dict, rcv: dict | None = None) -> dict:
     """Step 4: one fitted model on each of its test records; appends the Table 7 rows to ``rows``, the Table 6
     model's predictions to ``predictions`` and returns the model's entry of ``summary["models"]``."""
     train = [records[d] for d in spec.train]
     fit_s = fit_times[PAPER_VARIANT]
     model = variants[PAPER_VARIANT]
-    best, costs = select_variant(variants) if spec.in_table7 else (PAPER_VARIANT, {})
+    best, costs = select_variant(variants, rcv) if spec.in_table7 else (PAPER_VARIANT, {})
+    blocked_pick, blocked_costs = select_variant(variants) if spec.in_table7 else (PAPER_VARIANT, {})
     pred_s, n_pred = 0.0, 0
     for d in spec.tests:
         if d not in records:
@@ -377,13 +420,18 @@ def _test_model(spec: Table6Model, variants: dict, fit_times: dict, records: dic
         "max_ne_pct": round(float(np.max(nes)), 4) if nes else None,
         "paper_mean_ne_pct": PAPER_MEANS.get(spec.number)}
     if spec.in_table7:
-        info["variants"] = {n: {"cv_cost_v2": costs.get(n), "fit_s": round(fit_times[n], 3),
-                                "gamma": vm.gamma_} for n, vm in variants.items()}
+        info["variants"] = {n: {"cv_cost_v2": blocked_costs.get(n), "fit_s": round(fit_times[n], 3),
+                                "gamma": vm.gamma_,
+                                **({} if rcv is None else {"record_cv_gm_pct": rcv[n]["gm_pct"],
+                                                           "record_cv_folds": rcv[n]["folds"]})}
+                            for n, vm in variants.items()}
         info["best_variant"] = best
+        info["blocked_cv_pick"] = blocked_pick
     return info
 
 
-def _summary(source, quick, seed, rows, model_info, skipped, leak, pidf, rig, fitted, dt) -> dict:
+def _summary(source, quick, seed, rows, model_info, skipped, leak, pidf, rig, fitted, dt,
+             selection=SELECTION_DEFAULT) -> dict:
     """The study's summary dict (without ``elapsed_s`` and ``figures``, added when the reports are written)."""
     t7 = [r for r in rows if r["in_table7"]]
     worst = max((r["lssvm_max_steady_ne_pct"] for r in t7), default=None)
@@ -397,8 +445,7 @@ def _summary(source, quick, seed, rows, model_info, skipped, leak, pidf, rig, fi
         "variants": {n: {"overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in kw.items()}}
                      for n, kw in VARIANTS.items()},
         "pidf": None if pidf is None else pidf.to_dict(),
-        "variant_selection": "per model: the lowest 10-fold blocked CV cost (V^2) of the variant's own "
-                             "hyper-parameter search on the model's training records, never a test set",
+        "selection": selection, "variant_selection": SELECTIONS[selection],
         "targets": {"target_pct": TARGET_PCT, "models_1_4_max_steady_ne_pct": worst,
                     "met": worst is not None and worst <= TARGET_PCT and all_fitted,
                     "best_models_1_4_max_steady_ne_pct": worst_best,

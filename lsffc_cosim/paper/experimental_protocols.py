@@ -73,7 +73,7 @@ def record_duration(frequency_hz: float, quick: bool = False) -> float:
 #: LS-SVM variants fitted for Models 1-4 besides their Table 6 configuration (InverseHysteresisModel overrides):
 #: the linear feed-forward of the numerical study and the paper's Fig. 4 input layer (stop operators of the
 #: feedback voltage *and* of its rate). Each model reports every variant and the best one, chosen on training data
-#: only: the lowest 10-fold blocked CV cost of its own hyper-parameter search (`experimental.select_variant`).
+#: only by one of `SELECTIONS` (`experimental.select_variant`).
 VARIANTS: dict[str, dict] = {
     "table6": {},
     "linear-lags5": {"n_operators": 0, "lags": 5},
@@ -88,3 +88,16 @@ FF_RUNS = (("ff", PAPER_VARIANT, False), ("ff_p", PAPER_VARIANT, True),
            ("ff_linear_lags5", "linear-lags5", False), ("ff_linear_lags5_p", "linear-lags5", True),
            ("ff_best", "best", False), ("ff_best_p", "best", True))
 
+
+#: rules that choose each of Models 1-4's best variant on its training records only (``--selection``).
+#: ``record-cv``: the test sets are other records (other amplitudes) of the model's frequency, so each variant is
+#: fitted on one of the two training records and predicts the other's command, both ways; the blocked CV of
+#: ``blocked-cv`` keeps both training amplitudes in every fold and cannot see a variant that fits the two
+#: amplitudes but not the ones between them.
+SELECTIONS: dict[str, str] = {
+    "record-cv": "per model: each variant fitted on one of the model's two training records predicts the other's "
+                 "command, both ways; the lowest geometric mean of the two max steady NE (Eq. 7); never a test set",
+    "blocked-cv": "per model: the lowest 10-fold blocked CV cost (V^2) of the variant's own hyper-parameter search "
+                  "on the model's training records, never a test set",
+}
+SELECTION_DEFAULT = "record-cv"

@@ -77,8 +77,8 @@ def _md_table7(summary: dict, rig: dict | None, vmax: float) -> list[str]:
           "command (and against the raw logged command), over the steady state (from the third cycle of the record "
           "on). `Ours` is the model of Table 6 (the paper's configuration); the variant columns fit the same "
           "training records with other input layers (" + ", ".join(f"`{v}`" for v in others) + "; `fig4` is the "
-          "paper's Fig. 4 layout with stop operators of the voltage and of its rate); `best` is chosen per model "
-          f"by {summary.get('variant_selection', '')}.", ""]
+          "paper's Fig. 4 layout with stop operators of the voltage and of its rate); `best` is chosen by "
+          f"`{summary.get('selection', 'blocked-cv')}`, {summary.get('variant_selection', '')}.", ""]
     if rig:
         md += [f"Rig actuator: `{rig['plant']}` ({rig['variant']} variant), +-{1e3 * rig['stroke_m']:g} mm <-> "
                f"+-10 V, Table 5 amplitudes x {rig['amplitude_scale']:g}, no-load speed at full spool "
@@ -107,7 +107,29 @@ def _md_table7(summary: dict, rig: dict | None, vmax: float) -> list[str]:
                f"{_fmt(tg['models_1_4_max_steady_ne_pct'])} % -> {'met' if tg['met'] else 'NOT met'}; best variant: "
                f"max {_fmt(tg.get('best_models_1_4_max_steady_ne_pct'))} % -> "
                f"{'met' if tg.get('best_met') else 'NOT met'}.", ""]
-    return md
+    return md + _md_selection(summary, others)
+
+
+def _md_selection(summary: dict, others: list[str]) -> list[str]:
+    """Per model: each variant's record-cv criterion (when that rule ran), the pick, and blocked-cv's pick."""
+    models = [i for i in summary["models"] if i.get("variants")]
+    if not models:
+        return []
+    names = [PAPER_VARIANT, *others]
+    has_rcv = any("record_cv_gm_pct" in v for i in models for v in i["variants"].values())
+    md = ["### Variant selection (training records only)", ""]
+    if has_rcv:
+        md += ["record-cv: geometric mean of the two held-out max steady NE (%), each variant fitted on one training "
+               "record and predicting the other's command.", "",
+               "| Model | " + " | ".join(f"{v} (%)" for v in names) + " | pick | blocked-cv pick |",
+               "|---|" + "---|" * len(names) + "---|---|"]
+        for i in models:
+            md.append(f"| Model {i['model']} | " + " | ".join(
+                _fmt(i["variants"].get(v, {}).get("record_cv_gm_pct")) for v in names)
+                + f" | {i['best_variant']} | {i.get('blocked_cv_pick', '-')} |")
+    else:
+        md.append("Picks: " + ", ".join(f"Model {i['model']} `{i['best_variant']}`" for i in models) + ".")
+    return md + [""]
 
 
 def _md_feedforward(rows: list[dict], vmax: float) -> list[str]:
