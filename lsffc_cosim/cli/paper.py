@@ -41,11 +41,13 @@ def register(subparsers) -> None:
     n.add_argument("--jobs", type=count, default=None, metavar="N",
                    help="worker processes for the fits and runs (default: min(2, CPU count)); the results do not "
                         "depend on it")
-    n.add_argument("--selection", choices=("voltage-cv", "displacement-cv"), default=None,
+    n.add_argument("--selection", choices=("voltage-cv", "displacement-cv", "tail-holdout"), default=None,
                    help="how the best variants (open loop, + P loop, closed loop) are chosen on training data: "
                         "voltage-cv, the lowest out-of-sample error of each variant's own hyper-parameter search; "
                         "displacement-cv, the lowest max steady NE of its feed-forward run through the plant on a "
-                        "held-out training record (2-fold by record, linear-kernel candidates; the default)")
+                        "held-out training record (2-fold by record, linear-kernel candidates; the default); "
+                        "tail-holdout, fitted on the first 75 %% of both training records, its feed-forward run "
+                        "through the plant over each whole record and scored on the last 25 %% only")
     n.set_defaults(func=_numerical)
     try:
         exp = importlib.import_module(f"{__package__}.paper_experimental")

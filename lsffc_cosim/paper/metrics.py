@@ -37,8 +37,17 @@ def steady_state_mask(t, period: float, skip_cycles: float = 2.0) -> np.ndarray:
 
 def max_steady_ne_pct(t, x_ref, x_model, period: float, skip_cycles: float = 2.0) -> float:
     """Maximum |normalized error| in % over the steady state."""
+    return max_ne_pct_over(x_ref, x_model, steady_state_mask(t, period, skip_cycles))
+
+
+def max_ne_pct_over(x_ref, x_model, mask) -> float:
+    """Maximum |normalized error| in % over the samples ``mask`` selects (NE normalised by the whole record's
+    max|x_ref|, as Eq. 7)."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        raise InputError("the score window holds no sample")
     ne = normalized_error(x_ref, x_model)
-    return float(100.0 * np.max(np.abs(ne[steady_state_mask(t, period, skip_cycles)])))
+    return float(100.0 * np.max(np.abs(ne[mask])))
 
 
 def steady_drift_pct(t, x_ref, x_model, period: float, skip_cycles: float = 2.0) -> float:

@@ -77,7 +77,7 @@ from ..atomic import json_safe
 from ..errors import InputError, RunError
 from ..progress import log
 from . import report
-from .metrics import max_steady_ne_pct, normalized_error, steady_drift_pct
+from .metrics import max_ne_pct_over, max_steady_ne_pct, normalized_error, steady_drift_pct, steady_state_mask
 from .protocols import CHIRP, DT, PAPER_TABLE3, PAPER_TABLE3_MEAN, TABLE1, TABLE2, Protocol
 
 #: LS-SVM variants: InverseHysteresisModel keyword arguments + a description for the report. Row budgets
@@ -124,6 +124,8 @@ BEST_VARIANT = "auto"
 #: sharghi2020 the same picks as "voltage-cv" (so the same numbers), for about 45 s more per study on 2 loaded
 #: cores ("voltage-cv" is free: the fits' own search costs)
 SELECTION = "displacement-cv"
+#: "tail-holdout": the fraction of every training record held out at its end (``StudyConfig.holdout_fraction``)
+HOLDOUT_FRACTION = 0.25
 #: Variants also fitted as inverses of the plant with its P loop closed (x -> the loop's reference r; applied
 #: r = f(x_des)); the best of them is chosen on training data only, as for the open-loop variants. The linear
 #: ones: the closed loop's inverse is close to r = x + xdot / K_v (velocity constant K_v = kp x valve gain) plus
@@ -167,8 +169,11 @@ class StudyConfig:
     exact_commands: bool = False
     #: how the best variants (open loop, + P loop, closed loop) are chosen on training data, `SELECTIONS`
     selection: str = SELECTION
-    #: the candidates of "displacement-cv"; None: the linear-kernel variants (see `DISPLACEMENT_CV_RULE`)
+    #: the candidates of "displacement-cv" and "tail-holdout"; None: the linear-kernel variants (see
+    #: `DISPLACEMENT_CV_RULE`)
     selection_variants: tuple | None = None
+    #: "tail-holdout": the fraction of every training record held out at its end (`tail_holdout_windows`)
+    holdout_fraction: float = HOLDOUT_FRACTION
 
     def to_dict(self) -> dict:
         return {
@@ -187,6 +192,7 @@ class StudyConfig:
             "closedloop_variants": None if self.closedloop_variants is None else list(self.closedloop_variants),
             "selection": self.selection,
             "selection_variants": None if self.selection_variants is None else list(self.selection_variants),
+            "holdout_fraction": self.holdout_fraction,
         }
 
 
@@ -421,13 +427,44 @@ SELECTION_RULE = ("lowest geometric mean over the models of the hyper-parameter 
 
 #: The training-data selection rules: "voltage-cv" (`SELECTION_RULE`: the variant's own hyper-parameter search
 #: cost), "displacement-cv" (`DISPLACEMENT_CV_RULE`: its feed-forward run through the plant on a held-out training
-#: record).
-SELECTIONS = ("voltage-cv", "displacement-cv")
+#: record), "tail-holdout" (`TAIL_HOLDOUT_RULE`: fitted on the head of every training record, its feed-forward run
+#: through the plant on each whole training record and scored on the held-out tail).
+SELECTIONS = ("voltage-cv", "displacement-cv", "tail-holdout")
+#: The rules that run candidates through the plant, and the summary key of each one's table
+PLANT_SELECTIONS = {"displacement-cv": "displacement_cv", "tail-holdout": "tail_holdout"}
 DISPLACEMENT_CV_RULE = (
     "lowest geometric mean over the models and folds of the max steady NE (Eq. 7, %) on a held-out training record: "
     "for each model, each candidate is fitted on its training records but one and its feed-forward is run through "
     "the plant FMU (open loop, with the P loop, or on the closed loop: as in the study) on the held-out one, each "
     "record held out once; training data only, never a test set")
+
+
+TAIL_HOLDOUT_RULE = (
+    "lowest geometric mean over the models and their training records of the max NE (Eq. 7, %) on the held-out "
+    "tail of the record: for each model, each candidate is fitted on the head of both training records (all but "
+    "the last holdout_fraction of each) and its feed-forward is run through the plant FMU from t = 0 over each whole "
+    "training record (open loop, with the P loop, or on the closed loop: as in the study), the error scored only "
+    "where the tail and the record's steady state overlap; training data only, never a test set")
+
+
+def tail_holdout_windows(train: tuple, protocols: dict, dt: float,
+                         fraction: float = HOLDOUT_FRACTION) -> dict:
+    """{record: (fit_samples, score_from_s)} of "tail-holdout": the model is fitted on the first ``fit_samples``
+    samples of every training record (times < ``score_from``'s tail start), its run scored on the samples at or
+    after ``score_from_s`` = max(tail start, start of the record's steady state)."""
+    if not (isinstance(fraction, (int, float)) and 0.0 < fraction < 1.0):
+        raise InputError(f"holdout_fraction must be between 0 and 1 (exclusive), got {fraction!r}")
+    out = {}
+    for n in train:
+        p = protocols[n]
+        t = p.time(dt)
+        k = int(round((1.0 - fraction) * (t.size - 1)))
+        score_from = max(float(t[k]), float(t[0] + p.skip_cycles * p.period))
+        if k < 2 or score_from > t[-1]:
+            raise InputError(f"selection tail-holdout: {p.label} ({t[-1]:g} s) leaves no fit samples or no steady "
+                             f"samples in its last {fraction:g} (steady from {t[0] + p.skip_cycles * p.period:g} s)")
+        out[n] = (k, score_from)
+    return out
 
 
 def selection_folds(train: tuple) -> list[tuple[tuple, object]]:
@@ -484,6 +521,49 @@ def _linear_feedforward_targets(rows) -> dict:
             "linear_lags5_worst_test": {"model": worst["model"], "test": worst["test"]},
             "best_on_that_test_pct": best,
             "improvement_over_linear_lags5": (worst[key] / best) if best > 0 else None}
+
+
+#: the column of each configuration in a row (``{}``: the variant)
+CONFIGURATIONS = {"open_loop": "lssvm_{}_max_steady_ne_pct", "ploop": "lssvm_{}_ploop_max_steady_ne_pct",
+                  "closed_loop": "lssvm_{}_closedloop_max_steady_ne_pct"}
+
+
+def same_configuration(rows, variants: dict, ploop_variants, closedloop_variants, picks: dict) -> dict:
+    """The training-data pick and the stop-operator variants against `LINEAR_FEEDFORWARD` in the same
+    configuration (open loop, + P loop, closed loop), on linear-lags5's worst test set of that configuration:
+    {config: {"pick", "linear_lags5_worst_pct", "linear_lags5_worst_test", "pick_on_that_test_pct", "pick_max_pct",
+    "pick_improvement_over_linear_lags5" (linear-lags5 worst / the pick on that test: the issue's ">= 3x"),
+    "stop_operator_max_pct" {variant: max over the test sets}, "best_stop_operator_by_test_sets" (in hindsight:
+    chosen on the test sets, so an upper bound on what a training-data rule can get from the stop operators, not a
+    result), "best_stop_operator_on_that_test_pct", "best_stop_operator_improvement_over_linear_lags5"}}."""
+    out = {}
+    stops = [v for v, spec in variants.items() if spec["kwargs"].get("n_operators")]
+    present = {"open_loop": list(variants), "ploop": list(ploop_variants), "closed_loop": list(closedloop_variants)}
+    for conf, col in CONFIGURATIONS.items():
+        lin = col.format(LINEAR_FEEDFORWARD)
+        if not rows or LINEAR_FEEDFORWARD not in present[conf] or lin not in rows[0]:
+            continue
+        worst = max(rows, key=lambda r: r[lin])
+
+        def ratio(v):
+            val = worst[col.format(v)]
+            return (worst[lin] / val) if val > 0 else None
+
+        entry = {"linear_lags5_worst_pct": worst[lin],
+                 "linear_lags5_worst_test": {"model": worst["model"], "test": worst["test"]}}
+        pick = picks.get(conf)
+        if pick in present[conf]:
+            entry.update(pick=pick, pick_on_that_test_pct=worst[col.format(pick)],
+                         pick_max_pct=max(r[col.format(pick)] for r in rows),
+                         pick_improvement_over_linear_lags5=ratio(pick))
+        smax = {v: max(r[col.format(v)] for r in rows) for v in stops if v in present[conf]}
+        if smax:
+            best = min(smax, key=smax.get)
+            entry.update(stop_operator_max_pct=smax, best_stop_operator_by_test_sets=best,
+                         best_stop_operator_on_that_test_pct=worst[col.format(best)],
+                         best_stop_operator_improvement_over_linear_lags5=ratio(best))
+        out[conf] = entry
+    return out
 
 
 def _drift_notes(rows, variants, ploop_variants) -> list[dict]:
@@ -548,8 +628,32 @@ def _selection_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, held
     t0 = time.perf_counter()
     model = _fit_model(kwargs, segments, dt, seed)
     t1 = time.perf_counter()
-    runner = Runner(fmu, dt, exact=exact)
     t, x_des, period, skip_cycles = heldout
+    ne, notes = _scored_runs(Runner(fmu, dt, exact=exact), model, t, x_des, steady_state_mask(t, period, skip_cycles),
+                             kp, closed_loop)
+    return {"ne": ne, "warnings": notes, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
+
+
+def _tail_holdout_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, runs, kp: float, closed_loop: bool,
+                       exact: bool = False) -> dict:
+    """One (candidate, model) of "tail-holdout": fit on ``segments`` (the heads of the training records), run the
+    feed-forward through the plant FMU from t = 0 on every whole training record of ``runs`` = [(record, t, x_des,
+    score_from_s)], the max NE (%) scored on t >= score_from_s only: {"ne": {record: {mode: %}}, ..}."""
+    t0 = time.perf_counter()
+    model = _fit_model(kwargs, segments, dt, seed)
+    t1 = time.perf_counter()
+    runner = Runner(fmu, dt, exact=exact)
+    ne, notes = {}, 0
+    for n, t, x_des, score_from in runs:
+        ne[n], warn = _scored_runs(runner, model, t, x_des, np.asarray(t) >= score_from, kp, closed_loop)
+        notes += warn
+    return {"ne": ne, "warnings": notes, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
+
+
+def _scored_runs(runner: Runner, model, t, x_des, score_mask, kp: float, closed_loop: bool) -> tuple[dict, int]:
+    """({mode: max NE % over ``score_mask``}, warnings) of a model's feed-forward through the plant on x_des: open
+    loop and with the P loop ("open", "ploop"), or on the closed loop ("closedloop"); a run whose displacement
+    diverges counts as an infinite error."""
     ne, notes = {}, 0
     for mode in (("closedloop",) if closed_loop else ("open", "ploop")):
         try:
@@ -557,11 +661,11 @@ def _selection_unit(fmu: str, dt: float, kwargs: dict, segments, seed: int, held
                 x, _, warn = runner.feedforward_on_closed_loop(model, t, x_des, kp)
             else:
                 x, _, warn = runner.feedforward(model, t, x_des, kp=kp if mode == "ploop" else None)
-            ne[mode] = max_steady_ne_pct(t, x_des, x, period, skip_cycles)
+            ne[mode] = max_ne_pct_over(x_des, x, score_mask)
             notes += len(warn)
         except RunError:
             ne[mode] = math.inf
-    return {"ne": ne, "warnings": notes, "fit_s": t1 - t0, "runs_s": time.perf_counter() - t1}
+    return ne, notes
 
 
 def _p_loop_unit(fmu: str, dt: float, kp: float, runs) -> dict:
@@ -643,9 +747,11 @@ def _study_config(quick, config, plant, variant, voltage_scale, selection=None) 
     if unknown:
         raise InputError(f"selection_variants {unknown} are not among the variants {sorted(cfg.variants)}")
     cfg = replace(cfg, selection_variants=tuple(cfg.selection_variants))
-    if cfg.selection == "displacement-cv":
-        for spec in cfg.models.values():
+    for spec in cfg.models.values():
+        if cfg.selection == "displacement-cv":
             selection_folds(spec.train)
+        elif cfg.selection == "tail-holdout":
+            tail_holdout_windows(spec.train, cfg.protocols, cfg.dt, cfg.holdout_fraction)
     _jobs(cfg)
     return cfg
 
@@ -830,16 +936,16 @@ def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timi
         if _selection_candidates(cfg, "open"):
             res.displacement = _collect_selection(sel_f, cfg, "open", timings)
             res.best, res.ploop_best = res.displacement["open"]["best"], res.displacement["ploop"]["best"]
-            say(f"        displacement-cv (held-out training records): open loop {res.best}, + P loop "
+            say(f"        {cfg.selection} (held-out training data): open loop {res.best}, + P loop "
                 f"{res.ploop_best} (voltage-cv: {res.voltage_best})")
     else:
         res.best = res.ploop_best = cfg.best_variant
 
-    # 3b. the best variant (+ P: its own pick under displacement-cv, and the voltage-cv pick) and the paper's
-    # configuration again, with the plant's P gain closing a loop around the feed-forward (u = u_ff + kp e): what
-    # a rig that keeps its inner loop on gets from the same models
-    res.ploop_variants = list(dict.fromkeys(v for v in (res.ploop_best, res.best, res.voltage_best, PAPER_VARIANT)
-                                            if v in cfg.variants))
+    # 3b. every variant again (the picks first), with the plant's P gain closing a loop around the feed-forward
+    # (u = u_ff + kp e): what a rig that keeps its inner loop on gets from the same models, and the same
+    # configuration for every variant, so the picks compare with linear-lags5 + P (a run costs ~1/20 of a fit)
+    res.ploop_variants = list(dict.fromkeys(v for v in (res.ploop_best, res.best, res.voltage_best, PAPER_VARIANT,
+                                                        LINEAR_FEEDFORWARD, *cfg.variants) if v in cfg.variants))
     say(f"step 3b/4 LS-SVM {', '.join(res.ploop_variants)} + P loop (kp = {kp:g} {params.command_unit}/m)")
     p_units = {(vname, m): pool.submit(_p_loop_unit, str(fmu), cfg.dt, kp,
                                        [(n, data[n][0], data[n][2], res.u_ff[(vname, m, n)]) for n in spec.test])
@@ -854,7 +960,7 @@ def _fit_and_run(pool, cfg, fmu, runner, params, data, chirp, verbose, say, timi
         if _selection_candidates(cfg, "closed"):
             res.closed_displacement = _collect_selection(sel_f, cfg, "closed", timings)["closedloop"]
             res.closed_best = res.closed_displacement["best"]
-            say(f"        displacement-cv on the closed loop: {res.closed_best} (reference-cv: "
+            say(f"        {cfg.selection} on the closed loop: {res.closed_best} (reference-cv: "
                 f"{res.closed_voltage_best})")
     return res
 
@@ -885,8 +991,9 @@ def _submit_open_loop_units(pool, cfg, fmu, params, data, chirp, verbose):
 
 
 def _selection_candidates(cfg, loop: str) -> tuple:
-    """The "displacement-cv" candidates of the open loop (open-loop best and best + P) or of the closed loop."""
-    if cfg.selection != "displacement-cv":
+    """The candidates of a plant-run rule (`PLANT_SELECTIONS`) of the open loop (open-loop best and best + P) or of
+    the closed loop; () under "voltage-cv"."""
+    if cfg.selection not in PLANT_SELECTIONS:
         return ()
     if loop == "open":
         return cfg.selection_variants if cfg.best_variant == "auto" else ()
@@ -894,12 +1001,22 @@ def _selection_candidates(cfg, loop: str) -> tuple:
 
 
 def _submit_selection_units(pool, cfg, fmu, data, cl_data, kp) -> dict:
-    """"displacement-cv" folds: {(loop, variant, model, held-out record): future}; fitted and run on the models'
-    training records only (``data`` / ``cl_data`` entries of ``spec.train``)."""
+    """"displacement-cv" folds: {(loop, variant, model, held-out record): future}; "tail-holdout":
+    {(loop, variant, model, None): future}; fitted and run on the models' training records only (``data`` /
+    ``cl_data`` entries of ``spec.train``)."""
     units = {}
     for loop in ("open", "closed"):
         for vname in _selection_candidates(cfg, loop):
             for m, spec in cfg.models.items():
+                if cfg.selection == "tail-holdout":
+                    src = data if loop == "open" else cl_data
+                    win = tail_holdout_windows(spec.train, cfg.protocols, cfg.dt, cfg.holdout_fraction)
+                    segs = [(src[n][2][:k], src[n][1][:k]) for n, (k, _) in win.items()]
+                    runs = [(n, data[n][0], data[n][2], score_from) for n, (_, score_from) in win.items()]
+                    units[(loop, vname, m, None)] = pool.submit(
+                        _tail_holdout_unit, str(fmu), cfg.dt, cfg.variants[vname]["kwargs"], segs, cfg.seed, runs,
+                        kp, loop == "closed", cfg.exact_commands)
+                    continue
                 for fit, held in selection_folds(spec.train):
                     if loop == "open":
                         segs = [(data[n][2], data[n][1]) for n in fit]
@@ -914,8 +1031,11 @@ def _submit_selection_units(pool, cfg, fmu, data, cl_data, kp) -> dict:
 
 
 def _collect_selection(units: dict, cfg, loop: str, timings) -> dict:
-    """{mode: {"rule", "candidates", "criterion_pct", "best", "folds"}} of one loop's "displacement-cv" folds."""
+    """{mode: {"rule", "candidates", "criterion_pct", "best", "folds"}} of one loop's "displacement-cv" folds or
+    "tail-holdout" held-out tails (a fold per model and held-out record; "tail-holdout" folds also name the fitted
+    samples ``fit_samples`` per record and the score window's start ``score_from_s``)."""
     modes = ("closedloop",) if loop == "closed" else ("open", "ploop")
+    tail = cfg.selection == "tail-holdout"
     fold_ne: dict = {mode: {} for mode in modes}
     folds: dict = {}
     for (lp, vname, m, held), f in units.items():
@@ -924,18 +1044,23 @@ def _collect_selection(units: dict, cfg, loop: str, timings) -> dict:
         unit = f.result()
         timings["selection_fit_s"] = timings.get("selection_fit_s", 0.0) + unit["fit_s"]
         timings["selection_runs_s"] = timings.get("selection_runs_s", 0.0) + unit["runs_s"]
-        fold = folds.setdefault((m, held), {"model": m, "fit": [n for n in cfg.models[m].train if n != held],
-                                            "heldout": held, **{f"{mode}_max_steady_ne_pct": {} for mode in modes}})
-        for mode in modes:
-            fold_ne[mode].setdefault(vname, []).append(unit["ne"][mode])
-            fold[f"{mode}_max_steady_ne_pct"][vname] = unit["ne"][mode]
+        win = tail_holdout_windows(cfg.models[m].train, cfg.protocols, cfg.dt, cfg.holdout_fraction) if tail else {}
+        for n, ne in (unit["ne"].items() if tail else [(held, unit["ne"])]):
+            extra = ({"fit": list(win), "fit_samples": {str(r): k for r, (k, _) in win.items()},
+                      "score_from_s": win[n][1]} if tail else
+                     {"fit": [r for r in cfg.models[m].train if r != n]})
+            fold = folds.setdefault((m, n), {"model": m, **extra, "heldout": n,
+                                             **{f"{mode}_max_steady_ne_pct": {} for mode in modes}})
+            for mode in modes:
+                fold_ne[mode].setdefault(vname, []).append(ne[mode])
+                fold[f"{mode}_max_steady_ne_pct"][vname] = ne[mode]
     out = {}
     for mode in modes:
         best, crit = select_by_displacement(fold_ne[mode])
-        out[mode] = {"rule": DISPLACEMENT_CV_RULE, "candidates": list(fold_ne[mode]), "criterion_pct": crit,
-                     "best": best, "folds": [{"model": fd["model"], "fit": fd["fit"], "heldout": fd["heldout"],
-                                              "max_steady_ne_pct": fd[f"{mode}_max_steady_ne_pct"]}
-                                             for fd in folds.values()]}
+        out[mode] = {"rule": TAIL_HOLDOUT_RULE if tail else DISPLACEMENT_CV_RULE, "candidates": list(fold_ne[mode]),
+                     "criterion_pct": crit, "best": best,
+                     "folds": [{**{k: v for k, v in fd.items() if not k.endswith("_max_steady_ne_pct")},
+                                "max_steady_ne_pct": fd[f"{mode}_max_steady_ne_pct"]} for fd in folds.values()]}
     return out
 
 
@@ -1008,16 +1133,22 @@ def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscal
     best_vals = [r["lssvm_max_steady_ne_pct"] for r in rows]
     closed_rule = (SELECTION_RULE.replace("voltage MSE (V^2", "reference MSE (m^2") if res.closed_selection
                    else "none")
+    plant_rule = {"displacement-cv": DISPLACEMENT_CV_RULE, "tail-holdout": TAIL_HOLDOUT_RULE}.get(cfg.selection)
+
+    def tables(table) -> dict:
+        """The plant-run rule's table under its own key (`PLANT_SELECTIONS`), None under the other's."""
+        return {key: (table or None) if rule == cfg.selection else None for rule, key in PLANT_SELECTIONS.items()}
+
     return {
         "study": "Sharghi et al. 2020, section 4.2 (numerical servo-hydraulic actuator)",
         "rows": rows, "means": means, "untrained": untrained,
         "variants": res.variant_info, "best_variant": cfg.best_variant,
         "best_variant_selection": {
             "selection": cfg.selection if res.selection else "fixed",
-            "rule": ((DISPLACEMENT_CV_RULE if res.displacement else SELECTION_RULE) if res.selection
+            "rule": ((plant_rule if res.displacement else SELECTION_RULE) if res.selection
                      else "fixed by the configuration"),
             "criterion_v2": res.selection, "voltage_cv_rule": SELECTION_RULE, "voltage_cv_pick": res.voltage_best,
-            "displacement_cv": res.displacement.get("open")},
+            **tables(res.displacement.get("open"))},
         "out_of_training_range": res.extrapolated,
         "pidf": res.tuning.to_dict() | {"signals": [f"Data #{n}" for s in cfg.models.values() for n in s.train]},
         "config": cfg.to_dict() | {"plant_fmu": str(fmu), "quick": bool(quick), "voltage_scale": vscale,
@@ -1028,20 +1159,23 @@ def _summary(cfg, res: _RunResults, data, chirp, params, fmu, quick, jobs, vscal
                     **_closedloop_targets(rows, res.closed_best),
                     "elapsed_le_180_s": elapsed <= 180.0},
         "drift": _drift_notes(rows, cfg.variants, res.ploop_variants),
+        "same_configuration": same_configuration(rows, cfg.variants, res.ploop_variants,
+                                                 cfg.closedloop_variants, {"open_loop": cfg.best_variant,
+                                                                           "ploop": res.ploop_best or cfg.best_variant,
+                                                                           "closed_loop": res.closed_best}),
         "ploop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": res.ploop_variants,
                   "source": f"the parameter set's inner-loop gain kp ({cfg.plant})",
                   "best_variant": res.ploop_best or cfg.best_variant,
                   "best_variant_selection": {
-                      "rule": (DISPLACEMENT_CV_RULE if res.displacement
+                      "rule": (plant_rule if res.displacement
                                else "the open-loop best variant" if res.selection else "fixed by the configuration"),
-                      "voltage_cv_pick": res.voltage_best, "displacement_cv": res.displacement.get("ploop")}},
+                      "voltage_cv_pick": res.voltage_best, **tables(res.displacement.get("ploop"))}},
         "closedloop": {"kp": kp, "unit": f"{params.command_unit}/m", "variants": list(cfg.closedloop_variants),
                        "best_variant": res.closed_best, "description": CLOSEDLOOP_DESCRIPTION,
                        "best_variant_selection": {
-                           "rule": DISPLACEMENT_CV_RULE if res.closed_displacement else closed_rule,
+                           "rule": plant_rule if res.closed_displacement else closed_rule,
                            "criterion_m2": res.closed_selection, "voltage_cv_rule": closed_rule,
-                           "voltage_cv_pick": res.closed_voltage_best,
-                           "displacement_cv": res.closed_displacement or None},
+                           "voltage_cv_pick": res.closed_voltage_best, **tables(res.closed_displacement)},
                        "fits": res.closed_info},
         "elapsed_s": elapsed,
     }
