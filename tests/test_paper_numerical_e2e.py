@@ -213,3 +213,58 @@ def test_displacement_cv_folds_are_held_out_training_records_run_through_the_pla
     ne = 100.0 * np.max(np.abs(x7 - x)[steady]) / np.max(np.abs(x7))
     fold = next(f for f in tables["open"]["folds"] if f["heldout"] == 7)
     assert fold["max_steady_ne_pct"]["lags2"] == pytest.approx(ne, rel=1e-9)
+
+
+def test_tail_holdout_scores_the_held_out_tail_of_whole_training_records_run_through_the_plant(tmp_path):
+    """selection tail-holdout: each candidate is fitted once per model on the heads of both training records, the
+    picks are the lowest geometric mean over the records' tail errors; one tail score is recomputed here (fit on the
+    first 75 % of Data #7 and #10, feed-forward through the plant FMU from t = 0 over the whole Data #10, Eq. 7 over
+    the last 25 % written out), and a second run gives the same bits."""
+    from lsffc_cosim.paper.numerical import Runner, _fit_model, _tail_holdout_unit
+
+    small = _reduced_config()
+    variants = {"linear-lags5": small.variants["linear-lags5"],
+                "lags2": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 2, "tune": True, "cost": "loo"},
+                          "description": "linear, 2 lags"}}
+    cfg = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10, variants=variants,
+                  closedloop_variants=("linear-lags5", "lags2"), selection="tail-holdout", jobs=1)
+    s = run_numerical_study(tmp_path / "d", progress=False, config=cfg)
+    sel = s["best_variant_selection"]
+    assert sel["selection"] == "tail-holdout" and sel["displacement_cv"] is None
+    tables = {"open": sel["tail_holdout"], "ploop": s["ploop"]["best_variant_selection"]["tail_holdout"],
+              "closed": s["closedloop"]["best_variant_selection"]["tail_holdout"]}
+    picks = {"open": s["best_variant"], "ploop": s["ploop"]["best_variant"], "closed": s["closedloop"]["best_variant"]}
+    n7 = len(cfg.protocols[7].time(cfg.dt))
+    k = int(round(0.75 * (n7 - 1)))
+    for name, tab in tables.items():
+        assert set(tab["candidates"]) == set(variants) and len(tab["folds"]) == 2
+        for f in tab["folds"]:
+            assert f["fit"] == [7, 10] and f["fit_samples"] == {"7": k, "10": k}
+            assert f["score_from_s"] == pytest.approx(k * cfg.dt)
+        for v in variants:
+            vals = [f["max_steady_ne_pct"][v] for f in tab["folds"]]
+            assert tab["criterion_pct"][v] == pytest.approx(math.sqrt(vals[0] * vals[1]), rel=1e-12)
+        assert picks[name] == min(tab["criterion_pct"], key=tab["criterion_pct"].get) == tab["best"]
+    # the same-configuration comparison names linear-lags5's worst test set and the pick on it
+    for conf, col in (("open_loop", "lssvm_{}_max_steady_ne_pct"), ("ploop", "lssvm_{}_ploop_max_steady_ne_pct"),
+                      ("closed_loop", "lssvm_{}_closedloop_max_steady_ne_pct")):
+        sc = s["same_configuration"][conf]
+        worst = max(s["rows"], key=lambda r: r[col.format("linear-lags5")])
+        assert sc["linear_lags5_worst_test"] == {"model": worst["model"], "test": worst["test"]}
+        assert sc["pick_improvement_over_linear_lags5"] == pytest.approx(
+            worst[col.format("linear-lags5")] / worst[col.format(sc["pick"])])
+    # one tail score written out: lags2 fitted on the heads of Data #7 and #10, run open loop over the whole Data #10
+    with np.load(tmp_path / "d" / "timeseries.npz", allow_pickle=False) as ts:
+        segs = [(ts[f"data{n}_x_ref"][:k], ts[f"data{n}_v"][:k]) for n in (7, 10)]
+        t10, x10 = ts["data10_t"], ts["data10_x_ref"]
+    model = _fit_model(variants["lags2"]["kwargs"], segs, cfg.dt, cfg.seed)
+    x = Runner(s["config"]["plant_fmu"], cfg.dt).feedforward(model, t10, x10)[0]
+    tail = t10 >= k * cfg.dt - 1e-12
+    ne = 100.0 * np.max(np.abs(x10 - x)[tail]) / np.max(np.abs(x10))
+    fold = next(f for f in tables["open"]["folds"] if f["heldout"] == 10)
+    assert fold["max_steady_ne_pct"]["lags2"] == pytest.approx(ne, rel=1e-9)
+    # deterministic: the same unit twice, the same bits
+    runs = [(10, t10, x10, k * cfg.dt)]
+    a, b = (_tail_holdout_unit(s["config"]["plant_fmu"], cfg.dt, variants["lags2"]["kwargs"], segs, cfg.seed, runs,
+                               s["ploop"]["kp"], False) for _ in range(2))
+    assert a["ne"] == b["ne"] and a["ne"][10]["open"] == pytest.approx(ne, rel=1e-9)

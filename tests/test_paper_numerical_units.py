@@ -191,6 +191,91 @@ def test_displacement_cv_picks_the_stub_with_known_held_out_errors_and_never_see
                                    1.0) == {}
 
 
+def test_tail_holdout_windows_are_the_last_quarter_of_each_record_within_its_steady_state():
+    from lsffc_cosim.errors import InputError
+    from lsffc_cosim.paper.numerical import tail_holdout_windows
+
+    # Data #1 (16 s, steady from 4 pi = 12.57 s): fit on t < 12 s, scored from 12.57 s; Data #7 (20 s): fit on
+    # t < 15 s, scored from 15 s; Data #11 the same at 6 rad/s
+    win = tail_holdout_windows((1, 5, 7, 11), TABLE1, 1e-3)
+    assert win[1] == (12000, pytest.approx(4 * math.pi)) and win[5] == win[1]
+    assert win[7] == (15000, pytest.approx(15.0)) and win[11] == (15000, pytest.approx(15.0))
+    assert tail_holdout_windows((7,), TABLE1, 1e-3, fraction=0.5)[7] == (10000, pytest.approx(10.0))
+    for bad in (0.0, 1.0, -0.1, "0.25"):
+        with pytest.raises(InputError, match="holdout_fraction"):
+            tail_holdout_windows((7,), TABLE1, 1e-3, fraction=bad)
+    with pytest.raises(InputError, match="Data #1.*no steady"):   # the record ends before its steady state starts
+        tail_holdout_windows((1,), {1: TABLE1[1].shortened(12.0)}, 1e-3)
+
+
+class _TailStubPool:
+    """Records every submitted tail-holdout unit; its result: the stub candidate's known error per record."""
+
+    def __init__(self, errors):
+        self.errors, self.calls = errors, []
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        _fmu, _dt, kwargs, segments, _seed, runs, _kp, closed_loop, _exact = args
+        self.calls.append((fn.__name__, kwargs["stub"], segments, runs, closed_loop))
+        ne = {}
+        for n, *_ in runs:
+            e = self.errors[(kwargs["stub"], n, closed_loop)]
+            ne[n] = {"closedloop": e} if closed_loop else {"open": e, "ploop": 10 * e}
+        f = Future()
+        f.set_result({"ne": ne, "warnings": 0, "fit_s": 0.0, "runs_s": 0.0})
+        return f
+
+
+def test_tail_holdout_fits_the_heads_of_both_records_runs_the_whole_records_and_never_sees_a_test_set():
+    from dataclasses import replace
+
+    from lsffc_cosim.paper.numerical import StudyConfig, _collect_selection, _submit_selection_units
+    from lsffc_cosim.paper.protocols import Table2Model
+
+    rng = np.random.default_rng(1)
+    train, test = (7, 10), (8, 9)
+    protos = {n: replace(p, duration=4.0, skip_cycles=0.5) for n, p in TABLE1.items()}
+    n_samples = 4001
+    # only the training records exist: touching a test record's data raises KeyError
+    data = {n: (np.arange(n_samples) * 1e-3, rng.normal(size=n_samples), rng.normal(size=n_samples)) for n in train}
+    cl_data = {n: (data[n][0], data[n][2], rng.normal(size=n_samples)) for n in train}
+    variants = {"a": {"kwargs": {"stub": "a"}}, "b": {"kwargs": {"stub": "b"}}}
+    cfg = replace(StudyConfig(), protocols=protos, models={2: Table2Model(2, train, test, "stub")},
+                  variants=variants, selection="tail-holdout", selection_variants=("a", "b"),
+                  closedloop_variants=("a", "b"))
+    # open loop: a 1 % / 4 % (gm 2), b 3 % / 1 % (gm 1.73) -> b; closed loop: a 0.5 / 0.5, b 0.2 / 2 (gm 0.63) -> a
+    errors = {("a", 7, False): 1.0, ("a", 10, False): 4.0, ("b", 7, False): 3.0, ("b", 10, False): 1.0,
+              ("a", 7, True): 0.5, ("a", 10, True): 0.5, ("b", 7, True): 0.2, ("b", 10, True): 2.0}
+    pool = _TailStubPool(errors)
+    units = _submit_selection_units(pool, cfg, "plant.fmu", data, cl_data, kp=1.0)
+    assert len(pool.calls) == 4          # one fit per (loop, candidate, model), run on both records
+    k = 3000                             # the head: 75 % of 4 s, samples t < 3 s
+    for fn, _stub, segments, runs, closed_loop in pool.calls:
+        assert fn == "_tail_holdout_unit"
+        src = cl_data if closed_loop else data
+        assert len(segments) == 2
+        for (x, target), n in zip(segments, train):
+            np.testing.assert_array_equal(x, src[n][2][:k])
+            np.testing.assert_array_equal(target, src[n][1][:k])
+        # whole records from t = 0, scored from the tail's start (3 s; steady from 0.5 periods = 0.785 s)
+        assert [n for n, *_ in runs] == list(train)
+        for n, t, x_des, score_from in runs:
+            assert t is data[n][0] and x_des is data[n][2] and score_from == pytest.approx(3.0)
+    timings = {}
+    op = _collect_selection(units, cfg, "open", timings)
+    assert op["open"]["best"] == "b" and op["open"]["criterion_pct"]["a"] == pytest.approx(2.0)
+    assert op["ploop"]["best"] == "b" and op["ploop"]["criterion_pct"]["b"] == pytest.approx(10 * math.sqrt(3))
+    assert "tail" in op["open"]["rule"]
+    for f in op["open"]["folds"]:
+        assert f["fit"] == [7, 10] and f["fit_samples"] == {"7": k, "10": k}
+        assert f["score_from_s"] == pytest.approx(3.0)
+    assert {f["heldout"] for f in op["open"]["folds"]} == {7, 10}
+    cl = _collect_selection(units, cfg, "closed", timings)["closedloop"]
+    assert cl["best"] == "a" and cl["criterion_pct"]["b"] == pytest.approx(math.sqrt(0.4))
+
+
 def test_study_config_refuses_a_bad_selection(tmp_path):
     from dataclasses import replace
 
@@ -201,7 +286,8 @@ def test_study_config_refuses_a_bad_selection(tmp_path):
     for cfg, msg in ((replace(StudyConfig(), selection="test-set"), "selection must be one of"),
                      (replace(StudyConfig(), selection_variants=("nope",)), "selection_variants"),
                      (replace(StudyConfig(), selection="displacement-cv",
-                              models={1: Table2Model(1, (1,), (2,), "one record")}), "needs >= 2 training records")):
+                              models={1: Table2Model(1, (1,), (2,), "one record")}), "needs >= 2 training records"),
+                     (replace(StudyConfig(), selection="tail-holdout", holdout_fraction=1.5), "holdout_fraction")):
         with pytest.raises(InputError, match=msg):
             run_numerical_study(tmp_path / "o", progress=False, config=cfg)
         assert not (tmp_path / "o").exists()
