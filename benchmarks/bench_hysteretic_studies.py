@@ -1,7 +1,7 @@
 """Issue 12 targets: the three studies on the hysteretic actuator sets, one table.
 
     .venv/bin/python benchmarks/bench_hysteretic_studies.py [--out DIR] [--quick] [--only numerical,experimental,hybrid]
-        [--hybrid-plant SET:VARIANT]
+        [--hybrid-plant SET:VARIANT] [--selection RULE] [--numerical-from DIR]
 
 Runs (each through the CLI's library entry, results kept under --out, default a temporary folder):
 
@@ -69,13 +69,17 @@ def _fmt(v, nd=3):
     return f"{v:.{nd}f}" if isinstance(v, float) else str(v)
 
 
-def numerical(out: Path, quick: bool) -> list[list]:
+def numerical(out: Path, quick: bool, selection: str | None = None, summaries: Path | None = None) -> list[list]:
+    """The numerical rows; ``summaries``: read DIR/numerical-SET/summary.json of earlier runs instead of running."""
     from lsffc_cosim.paper.numerical import run_numerical_study
 
     rows = []
     for name in SETS:
-        s = run_numerical_study(out / f"numerical-{name}", quick=quick, progress=False, plant=name,
-                                variant="hysteretic")
+        if summaries is not None:
+            s = json.loads((summaries / f"numerical-{name}" / "summary.json").read_text())
+        else:
+            s = run_numerical_study(out / f"numerical-{name}", quick=quick, progress=False, plant=name,
+                                    variant="hysteretic", selection=selection)
         tg = s["targets"]
         best = s["best_variant"]
         pbest = s["ploop"].get("best_variant", best)
@@ -92,6 +96,7 @@ def numerical(out: Path, quick: bool) -> list[list]:
              _fmt(max(ploop)), max(ploop) <= 0.5],
         ]
         rows += _selection_rows(name, s)
+        rows += _same_configuration_rows(name, s)
         cl = s.get("closedloop") or {}
         if cl.get("best_variant"):
             clb = [r["lssvm_closedloop_max_steady_ne_pct"] for r in s["rows"]]
@@ -128,15 +133,39 @@ def _selection_rows(name: str, s: dict) -> list[list]:
              "lssvm_{}_closedloop_max_steady_ne_pct")):
         if not pick:
             continue
-        used = "displacement-cv" if sel.get("displacement_cv") else "voltage-cv"
+        plant_rule = next((r for r, key in (("displacement-cv", "displacement_cv"), ("tail-holdout", "tail_holdout"))
+                           if sel.get(key)), None)
+        used = plant_rule or "voltage-cv"
         picks = {used: pick}
-        if sel.get("displacement_cv") and sel.get("voltage_cv_pick"):
+        if plant_rule and sel.get("voltage_cv_pick"):
             picks["voltage-cv"] = sel["voltage_cv_pick"]
         for rule, v in picks.items():
             vals = [r.get(col.format(v)) for r in s["rows"]]
             worst = max(vals) if all(x is not None for x in vals) else None
             out.append([f"numerical {name}", f"{label}: {rule} picks {v}{' (used)' if rule == used else ''}, max "
                         "over test sets (%)", "(report)", _fmt(worst), None])
+    return out
+
+
+def _same_configuration_rows(name: str, s: dict) -> list[list]:
+    """The honest comparison: the training-data pick, and the best stop-operator variant in hindsight (chosen on
+    the test sets: what any rule could get from stop operators at best), against linear-lags5 in the SAME
+    configuration, on linear-lags5's worst test set of that configuration (ratio = linear-lags5 / the other)."""
+    out = []
+    for conf, label in (("open_loop", "open loop"), ("ploop", "+ P loop"), ("closed_loop", "closed loop")):
+        e = (s.get("same_configuration") or {}).get(conf)
+        if not e:
+            continue
+        r = e.get("pick_improvement_over_linear_lags5")
+        out.append([f"numerical {name}", f"{label}: pick ({e.get('pick')}) vs linear-lags5, same configuration, "
+                    f"worst test set ({_fmt(e.get('pick_on_that_test_pct'))} vs "
+                    f"{_fmt(e['linear_lags5_worst_pct'])} %): ratio", ">= 3x", _fmt(r, 2), (r or 0) >= 3])
+        if e.get("best_stop_operator_by_test_sets"):
+            r = e.get("best_stop_operator_improvement_over_linear_lags5")
+            out.append([f"numerical {name}", f"{label}: best stop-operator variant in hindsight "
+                        f"({e['best_stop_operator_by_test_sets']}, max "
+                        f"{_fmt(e['stop_operator_max_pct'][e['best_stop_operator_by_test_sets']])} %) vs linear-lags5, "
+                        "same configuration, worst test set: ratio", "(report)", _fmt(r, 2), None])
     return out
 
 
@@ -198,6 +227,10 @@ def main(argv=None) -> int:
     ap.add_argument("--hybrid-plant", default="lab25kn:hysteretic", metavar="SET:VARIANT",
                     help="actuator of the hybrid part (default lab25kn:hysteretic; benchmark2020:linear for the "
                          "benchmark's own transfer system, to compare)")
+    ap.add_argument("--selection", default=None, choices=("voltage-cv", "displacement-cv", "tail-holdout"),
+                    help="the numerical study's selection rule (default: the study's default)")
+    ap.add_argument("--numerical-from", default=None, metavar="DIR",
+                    help="numerical rows from DIR/numerical-SET/summary.json of earlier runs (no run)")
     args = ap.parse_args(argv)
     tmp = None
     if args.out is None:
@@ -208,7 +241,9 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
     hp, _, hv = args.hybrid_plant.partition(":")
     only = None if args.hybrid_rows is None else {int(i) for i in args.hybrid_rows.split(",")}
-    parts = {"numerical": numerical, "experimental": experimental,
+    parts = {"numerical": lambda o, q: numerical(o, q, args.selection,
+                                                 None if args.numerical_from is None else Path(args.numerical_from)),
+             "experimental": experimental,
              "hybrid": lambda o, q: hybrid(o, q, hp, hv or "linear", only)}
     rows = []
     t0 = time.perf_counter()

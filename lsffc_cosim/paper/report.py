@@ -47,7 +47,7 @@ def table3_columns(variants: Iterable[str], ploop_variants: Iterable[str] = (),
 def _selection_sentence(what: str, sel: Mapping, cv_key: str | None) -> str:
     """How a best variant was chosen: the displacement criterion (when used) and the search-cost criterion."""
     parts = []
-    disp = sel.get("displacement_cv")
+    disp = _plant_table(sel)
     if disp:
         parts.append(f"{what}, chosen by the {disp['rule']}: "
                      + ", ".join(f"`{k}` {_fmt(v)} %" for k, v in disp["criterion_pct"].items()))
@@ -57,6 +57,37 @@ def _selection_sentence(what: str, sel: Mapping, cv_key: str | None) -> str:
                 else f"{what}, chosen by the {rule}")
         parts.append(head + ": " + ", ".join(f"`{k}` {v:.3g}" for k, v in sel[cv_key].items()))
     return "; ".join(parts) + "."
+
+
+def _plant_table(sel: Mapping):
+    """The table of the plant-run selection rule that was used ("displacement-cv" or "tail-holdout"), or None."""
+    return sel.get("displacement_cv") or sel.get("tail_holdout")
+
+
+CONFIGURATION_LABELS = {"open_loop": "open loop", "ploop": "+ P loop", "closed_loop": "on the closed loop"}
+
+
+def _same_configuration_lines(same: Mapping) -> list[str]:
+    """The training-data pick and the best stop-operator variant against linear-lags5 in the same configuration."""
+    if not same:
+        return []
+    lines = ["Against `linear-lags5` in the same configuration, on its worst test set (ratio = linear-lags5 / the "
+             "other on that test set; the issue's target is >= 3). The best stop-operator variant is chosen here on "
+             "the test sets, in hindsight: an upper bound of what a training-data rule can get from the stop "
+             "operators, not a result.", "",
+             "| configuration | linear-lags5 worst (%) | on test | pick (training data) | pick there (%) | pick max "
+             "(%) | ratio | best stop-operator variant (hindsight) | there (%) | ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for conf, e in same.items():
+        wt = e.get("linear_lags5_worst_test") or {}
+        lines.append(f"| {CONFIGURATION_LABELS.get(conf, conf)} | {_fmt(e.get('linear_lags5_worst_pct'))} | "
+                     f"model {wt.get('model')} Data #{wt.get('test')} | {e.get('pick', '-')} | "
+                     f"{_fmt(e.get('pick_on_that_test_pct'))} | {_fmt(e.get('pick_max_pct'))} | "
+                     f"{_fmt(e.get('pick_improvement_over_linear_lags5'), 2)} | "
+                     f"{e.get('best_stop_operator_by_test_sets', '-')} | "
+                     f"{_fmt(e.get('best_stop_operator_on_that_test_pct'))} | "
+                     f"{_fmt(e.get('best_stop_operator_improvement_over_linear_lags5'), 2)} |")
+    return lines + [""]
 
 
 def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
@@ -100,7 +131,7 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
         lines.append("")
         lines.append(_selection_sentence(f"Best variant = `{best}`", sel, "criterion_v2"))
     psel = (summary.get("ploop") or {}).get("best_variant_selection") or {}
-    if psel.get("displacement_cv"):
+    if _plant_table(psel):
         lines.append("")
         lines.append(_selection_sentence(f"Best + P loop = `{summary['ploop']['best_variant']}`", psel, None))
     lines.append("")
@@ -128,6 +159,7 @@ def write_table3(out_dir: Path, summary: Mapping) -> tuple[Path, Path]:
                                             "criterion_m2") if crit
                         else f"Best on the closed loop = `{closedloop.get('best_variant')}`."))
         lines.append("")
+    lines += _same_configuration_lines(summary.get("same_configuration") or {})
     drift = summary.get("drift", [])
     if drift:
         lines.append("Drift: in these runs the error is mostly an offset that grows open loop (the one-period mean "
