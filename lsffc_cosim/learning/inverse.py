@@ -8,7 +8,8 @@ CasADi, without reading this code):
 
    * stop operators: thresholds ``thresholds_`` (= ``features_.banks_["x"].thresholds_``, r_i = i/(n+1) max|x|);
      play state p (initially 0), per sample p <- min(max(p, x_k - r), x_k + r), s = min(max(x_k - p, -r), r);
-     with ``stop_inputs`` containing "xdot", a second bank acts on xdot (thresholds from max|xdot|);
+     with ``stop_inputs`` containing "xdot", a second bank acts on xdot (thresholds from max|xdot|); every
+     bank's thresholds times ``stop_range`` (default 1: r_i = i/(n+1) stop_range max|input|);
    * ``derivative_``: "backward": d_k = (x_k - x_{k-1})/dt (x_{-1} = x_0); "filtered": y_k = a y_{k-1} +
      (1-a) d_k with a = ``filter_pole_`` = exp(-2 pi f_c dt), y_{-1} = 0; "none"; ``dt_`` is the sample time;
    * ``lags_`` past samples of x (initially x_0); extra channels as given (``extra_names_``).
@@ -78,7 +79,7 @@ class InverseHysteresisModel(BaseEstimator):
                  prototypes="renyi", derivative_cutoff_hz=None, stop_inputs=("x",), extra_derivative=False,
                  extra_names=None, cost="cv", folds=10, blocked=True, tune_method="csa+simplex",
                  tune_max_samples=1000, max_train_samples=None, standardize=True, clip_output=True,
-                 clip_margin=0.0, random_state=None, verbose=False):
+                 clip_margin=0.0, stop_range=1.0, random_state=None, verbose=False):
         self.n_operators = n_operators
         self.kernel = kernel
         self.derivative = derivative
@@ -105,6 +106,7 @@ class InverseHysteresisModel(BaseEstimator):
         self.standardize = standardize
         self.clip_output = clip_output
         self.clip_margin = clip_margin
+        self.stop_range = stop_range
         self.random_state = random_state
         self.verbose = verbose
 
@@ -161,12 +163,18 @@ class InverseHysteresisModel(BaseEstimator):
         if not (isinstance(self.clip_margin, (int, float)) and math.isfinite(self.clip_margin)
                 and self.clip_margin >= 0):
             raise ValueError(f"clip_margin must be a finite number >= 0, got {self.clip_margin!r}")
+        sr = self.stop_range
+        if isinstance(sr, bool) or not isinstance(sr, (int, float)) or not (0.0 < sr <= 1.0):
+            raise ValueError(f"stop_range must be a number in (0, 1], got {sr!r}")
         xs, vs, es, h = self._prepare(x, v, dt, extra, fitting=True)
         if sum(s.shape[0] for s in xs) < 2:
             raise ValueError("x has only 1 sample; need at least 2 (n_samples = 1)")
         fb = FeatureBuilder(self.n_operators, self.derivative, self.derivative_cutoff_hz, self.lags,
                             tuple(self.stop_inputs), self.extra_derivative, self.extra_names)
         fb.fit(xs, es, h)
+        if sr != 1.0:      # thresholds over the lowest part of the input's range only (e.g. a valve's small play)
+            for bank in fb.banks_.values():
+                bank.set_thresholds(bank.thresholds_ * float(sr))
         F = np.vstack([fb.transform(a, e) for a, e in zip(xs, es)])
         V = np.concatenate(vs)
         spread = F.max(axis=0) - F.min(axis=0)

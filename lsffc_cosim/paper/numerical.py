@@ -111,6 +111,17 @@ VARIANTS: dict[str, dict] = {
                                          "which a valve-controlled actuator's spool follows) plus the lags of "
                                          "`linear-lags5`; gamma by CSA + Nelder-Mead on the exact leave-one-out "
                                          "error"},
+    "linear-stopxdot-play-lags5": {
+        "kwargs": {"n_operators": 10, "kernel": "linear", "stop_inputs": ("xdot",), "stop_range": 0.03, "lags": 5,
+                   "tune": True, "cost": "loo"},
+        "description": "linear kernel on [x, xdot, 10 stops(xdot) with thresholds up to 3 % of max|xdot|, "
+                       "x(k-1)..x(k-5)]: `linear-lags5` plus the jump of a valve's play (the command crosses the "
+                       "play, a servo valve's hysteresis of at most 2-3 % of rated current by datasheets, while "
+                       "the velocity stays flat, then the velocity trend reverses): stop operators of xdot whose "
+                       "thresholds lie at or below the play half-width saturate shortly after every reversal at "
+                       "every training amplitude, so they carry that jump and, unlike thresholds spread over the "
+                       "whole range, do not tell one training amplitude from the other; gamma by CSA + Nelder-Mead "
+                       "on the exact leave-one-out error"},
 }
 #: The columns every study table shows side by side (issue: PIDF, the linear feed-forward, the paper's
 #: configuration, the best variant, and the best variant with the plant's P loop closed around it).
@@ -132,7 +143,7 @@ HOLDOUT_FRACTION = 0.25
 #: the hysteresis the stop operators carry; an RBF (`paper`) fit costs about 20x theirs and with its runs about a
 #: third of the study (measured once on lab25kn-paper hysteretic: `paper` on the closed loop 0.10-1.45 %, linear-lags5
 #: 0.05-0.41 %; add it with ``closedloop_variants``)
-CLOSEDLOOP_VARIANTS = ("linear-lags5", "linear-fig4-lags5")
+CLOSEDLOOP_VARIANTS = ("linear-lags5", "linear-fig4-lags5", "linear-stopxdot-play-lags5")
 CLOSEDLOOP_DESCRIPTION = (
     "feed-forward on the closed inner loop: the plant with its P loop closed (u = kp (r - x), the set's kp) is "
     "driven by the training references r = x_ref; each variant learns the inverse x -> r of that closed loop from "
