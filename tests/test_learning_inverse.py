@@ -59,6 +59,8 @@ def _models():
                                 stop_inputs=("x", "xdot"), random_state=0), ([x, x2], [v, v2], [e, e2])
     yield "poly", dict(kernel="poly", degree=2, tune=False, gamma=10.0, solver="dual", n_operators=6),\
         (x[:500], v[:500], None)
+    yield "linear-stop-range", dict(kernel="linear", tune=False, gamma=100.0, n_operators=6,
+                                    stop_inputs=("x", "xdot"), stop_range=0.5, lags=2), (x, v, None)
 
 
 @pytest.mark.parametrize("name, kw, dat", list(_models()), ids=[m[0] for m in _models()])
@@ -87,6 +89,35 @@ def test_batch_equals_streaming_and_file_round_trip(name, kw, dat, tmp_path):
                           pred[:50])
     assert back.x_range_ == m.x_range_ and back.v_range_ == m.v_range_
     np.testing.assert_array_equal(back.thresholds_, m.thresholds_)
+
+
+def test_stop_range_puts_the_thresholds_on_the_lowest_part_of_the_range_and_recovers_a_play_inverse():
+    """stop_range f: thresholds r_i = i/(n+1) f max|input|; a command that jumps by a small play at every reversal
+    of the velocity trend (v = a xdot + sum_i w_i s_{r_i}(xdot), thresholds at 1-5 % of max|xdot|) is recovered by
+    the linear model on another signal; a bad stop_range is refused."""
+    _, x = record()
+    xdot = np.concatenate([[0.0], np.diff(x) / DT])
+    n = 5
+    r = np.arange(1, n + 1) / (n + 1) * 0.05 * np.max(np.abs(xdot))
+    w = np.linspace(2.0, 0.5, n)
+
+    def truth(xx):
+        xd = np.concatenate([[0.0], np.diff(xx) / DT])
+        return 0.05 * xd + w @ stop_operator(xd, r)
+
+    m = InverseHysteresisModel(n_operators=n, kernel="linear", stop_inputs=("xdot",), stop_range=0.05, tune=False,
+                               gamma=1e8, clip_output=False).fit(x, truth(x), DT)
+    np.testing.assert_allclose(m.features_.banks_["xdot"].thresholds_, r, rtol=1e-12)
+    full = InverseHysteresisModel(n_operators=n, kernel="linear", stop_inputs=("xdot",), tune=False).fit(
+        x, truth(x), DT)
+    np.testing.assert_allclose(m.features_.banks_["xdot"].thresholds_,
+                               0.05 * full.features_.banks_["xdot"].thresholds_, rtol=1e-12)
+    _, xt = record(n=1200, amp=0.008, f=3.0, seed=1)
+    vt = truth(xt)
+    assert np.max(np.abs(m.predict(xt, DT) - vt)) < 1e-5 * np.max(np.abs(vt))
+    for bad in (0.0, 1.5, -0.1, True, "0.1"):
+        with pytest.raises(ValueError, match="stop_range"):
+            InverseHysteresisModel(n_operators=3, kernel="linear", stop_range=bad, tune=False).fit(x, truth(x), DT)
 
 
 def test_public_pieces_reproduce_prediction():
