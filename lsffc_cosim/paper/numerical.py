@@ -27,12 +27,33 @@ data only by ``StudyConfig.selection`` (`SELECTIONS`, `--selection`):
   an RBF fit costs ~20x theirs) is fitted on one of the model's training records and its feed-forward run through
   the plant FMU on the other, and vice versa (`selection_folds`, `_selection_unit`); the lowest geometric mean of
   the held-out max steady NE (Eq. 7) over folds and models (`select_by_displacement`, `DISPLACEMENT_CV_RULE`),
-  separately open loop, with the P loop (best + P) and on the closed loop. Test sets never enter it.
+  separately open loop, with the P loop (best + P) and on the closed loop. Test sets never enter it. Its defect:
+  a model's two records are its smallest and largest amplitude, so each fold is a one-record extrapolation (the
+  fold trained on the small record runs into the output clip for every candidate), not the study's two-record fit;
+* ``tail-holdout``: for each model each candidate is fitted once on the head of BOTH training records (all but the
+  last ``holdout_fraction``, default 1/4: t < 15 s of the 20 s sines, t < 12 s of the 16 s ramp-sines), its
+  feed-forward run through the plant FMU from t = 0 over each whole training record (the plant integrates: the
+  run must start at rest), and the max NE (Eq. 7, normalised by the record's peak) scored only on the held-out
+  tail within the steady state (`tail_holdout_windows`, `_tail_holdout_unit`); the lowest geometric mean over
+  models and records (`select_by_displacement`, `TAIL_HOLDOUT_RULE`), separately open loop, + P and closed
+  loop. It holds out time, not amplitude: where a tail leaves the heads' range (the ramp-sine Data #5, a
+  drifting open-loop record) every candidate hits the output clip alike, which scales all criteria by the same
+  factor and leaves the ranking to the other records. Measured on the hysteretic sets it is not the better rule
+  (see `SELECTION`); training data only, never a test set.
+
+The summary's ``same_configuration`` compares, open loop, + P and on the closed loop, the pick and the best
+stop-operator variant (chosen on the test sets in hindsight: an upper bound, not a result) with `linear-lags5`
+in the SAME configuration on linear-lags5's worst test set (`same_configuration`); every variant also runs with
+the P loop for that.
 
 * ``paper``:  RBF kernel, 100 stop operators of x, features [x, xdot, stops], hyper-parameters by CSA +
   Nelder-Mead (the paper's configuration).
 * ``linear``: the same features with the linear kernel.
 * ``linear-lags5``: linear kernel on [x, xdot, x(k-1)..x(k-5)], no stop operators.
+* ``paper-fig4``, ``linear-fig4-lags5``: stop operators of x and of xdot (Fig. 4), RBF / linear + lags.
+* ``linear-stopxdot-play-lags5``: linear-lags5 plus 10 stop operators of xdot with thresholds up to 3 % of
+  max|xdot| (``stop_range``), at or below a servo valve's play half-width: the jump of the inverse command at each
+  reversal of the velocity trend.
 Details and tuning budgets in `VARIANTS`.
 
 Training samples: every model trains on both of its training records (2 x 16-20k samples at 1 kHz); the feature
@@ -54,13 +75,21 @@ Summary schema (``summary.json``)::
                                                        "voltage_cv_pick": .., "displacement_cv": null | {
                                                        "rule": .., "candidates": [..], "criterion_pct": {v: ..},
                                                        "best": .., "folds": [{"model", "fit", "heldout",
-                                                       "max_steady_ne_pct": {v: ..}}]}},
+                                                       "max_steady_ne_pct": {v: ..}}]},
+                                                       "tail_holdout": null | {the same; each fold also
+                                                       "fit_samples": {record: n}, "score_from_s": ..}},
      "out_of_training_range": [...], "timings": {...},
      "pidf": {"parameters": .., "cost": .., "method": ..},
      "ploop": {"kp": .., "variants": [..], "best_variant": .., "best_variant_selection": {"rule": ..,
-               "voltage_cv_pick": .., "displacement_cv": ..}},
+               "voltage_cv_pick": .., "displacement_cv": .., "tail_holdout": ..}},
      "closedloop": {"kp": .., "variants": [..], "best_variant": .., "best_variant_selection": {"rule": ..,
-                    "criterion_m2": .., "voltage_cv_pick": .., "displacement_cv": ..}, "fits": ..},
+                    "criterion_m2": .., "voltage_cv_pick": .., "displacement_cv": .., "tail_holdout": ..},
+                    "fits": ..},
+     "same_configuration": {"open_loop" | "ploop" | "closed_loop": {"pick", "linear_lags5_worst_pct",
+                            "linear_lags5_worst_test", "pick_on_that_test_pct", "pick_max_pct",
+                            "pick_improvement_over_linear_lags5", "stop_operator_max_pct",
+                            "best_stop_operator_by_test_sets", "best_stop_operator_on_that_test_pct",
+                            "best_stop_operator_improvement_over_linear_lags5"}},
      "config": {...}, "targets": {...}, "elapsed_s": ..}
 """
 from __future__ import annotations
