@@ -294,3 +294,20 @@ def test_study_config_refuses_a_bad_selection(tmp_path):
     with pytest.raises(SystemExit) as e:
         main(["paper", "numerical", "--selection", "test-set", "--out", str(tmp_path / "c"), "--quiet"])
     assert e.value.code == 2 and not (tmp_path / "c").exists()
+
+
+def test_valve_play_variants_are_candidates_on_the_hysteretic_plant_variant_only():
+    from dataclasses import replace
+
+    from lsffc_cosim.paper.numerical import VALVE_PLAY_VARIANTS, StudyConfig, _study_config
+
+    play = VALVE_PLAY_VARIANTS[0]
+    hyst = _study_config(False, None, "lab25kn-paper", "hysteretic", None)
+    assert play in hyst.variants and play in hyst.closedloop_variants and play in hyst.selection_variants
+    for plant, variant in (("sharghi2020", "linear"), ("lab25kn-paper", "nonlinear")):
+        cfg = _study_config(False, None, plant, variant, None)
+        assert play not in cfg.variants and play not in cfg.closedloop_variants + cfg.selection_variants
+    forced = _study_config(False, replace(StudyConfig(), valve_play_variants=True), None, None, None)
+    assert play in forced.variants
+    off = _study_config(False, replace(StudyConfig(), valve_play_variants=False), "lab25kn-paper", "hysteretic", None)
+    assert play not in off.variants

@@ -53,7 +53,7 @@ the P loop for that.
 * ``paper-fig4``, ``linear-fig4-lags5``: stop operators of x and of xdot (Fig. 4), RBF / linear + lags.
 * ``linear-stopxdot-play-lags5``: linear-lags5 plus 10 stop operators of xdot with thresholds up to 3 % of
   max|xdot| (``stop_range``), at or below a servo valve's play half-width: the jump of the inverse command at each
-  reversal of the velocity trend.
+  reversal of the velocity trend; a candidate only on the ``hysteretic`` plant variant (`VALVE_PLAY_VARIANTS`).
 Details and tuning budgets in `VARIANTS`.
 
 Training samples: every model trains on both of its training records (2 x 16-20k samples at 1 kHz); the feature
@@ -152,6 +152,11 @@ VARIANTS: dict[str, dict] = {
                        "whole range, do not tell one training amplitude from the other; gamma by CSA + Nelder-Mead "
                        "on the exact leave-one-out error"},
 }
+#: Variants whose physical reason is the valve's play: candidates only on a plant that has one (``StudyConfig.
+#: valve_play_variants``; None: the ``hysteretic`` plant variant, the only one with valve hysteresis). Measured on
+#: sharghi2020 (no play) linear-stopxdot-play-lags5 wins displacement-cv by 0.95 vs 1.06 % and is 9x worse than
+#: linear-lags5 on the test sets (0.52 vs 0.06 %): nothing to carry, a little bias
+VALVE_PLAY_VARIANTS = ("linear-stopxdot-play-lags5",)
 #: The columns every study table shows side by side (issue: PIDF, the linear feed-forward, the paper's
 #: configuration, the best variant, and the best variant with the plant's P loop closed around it).
 LINEAR_FEEDFORWARD = "linear-lags5"
@@ -214,6 +219,8 @@ class StudyConfig:
     selection_variants: tuple | None = None
     #: "tail-holdout": the fraction of every training record held out at its end (`tail_holdout_windows`)
     holdout_fraction: float = HOLDOUT_FRACTION
+    #: keep the `VALVE_PLAY_VARIANTS` among ``variants``: None (default) only for the hysteretic plant variant
+    valve_play_variants: bool | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -232,7 +239,7 @@ class StudyConfig:
             "closedloop_variants": None if self.closedloop_variants is None else list(self.closedloop_variants),
             "selection": self.selection,
             "selection_variants": None if self.selection_variants is None else list(self.selection_variants),
-            "holdout_fraction": self.holdout_fraction,
+            "holdout_fraction": self.holdout_fraction, "valve_play_variants": self.valve_play_variants,
         }
 
 
@@ -769,6 +776,11 @@ def _study_config(quick, config, plant, variant, voltage_scale, selection=None) 
     if selection is not None:
         cfg = replace(cfg, selection=selection)
     check_plant(cfg.plant, cfg.plant_variant)
+    play = cfg.valve_play_variants
+    if play is None:
+        play = cfg.plant_variant == "hysteretic"
+    if not play:
+        cfg = replace(cfg, variants={k: v for k, v in cfg.variants.items() if k not in VALVE_PLAY_VARIANTS})
     if cfg.best_variant != "auto" and cfg.best_variant not in cfg.variants:
         raise InputError(f"best_variant {cfg.best_variant!r} is not 'auto' or one of the variants "
                          f"{sorted(cfg.variants)}")
