@@ -106,7 +106,8 @@ def numerical(out: Path, quick: bool, selection: str | None = None, summaries: P
             rows += [
                 [f"numerical {name}", f"best LS-SVM on the closed loop ({cl['best_variant']}), max over test sets "
                  "(%)", "<= 0.5", _fmt(max(clb)), max(clb) <= 0.5],
-                [f"numerical {name}", "closed-loop best gain over linear-lags5 (open loop) on its worst test", ">= 3x",
+                [f"numerical {name}", "closed-loop best gain over linear-lags5 (open loop) on its worst test "
+                 "(across configurations: see the same-configuration rows)", ">= 3x",
                  _fmt(gain, 2), (gain or 0) >= 3],
             ]
             for v in cl["variants"]:
