@@ -167,7 +167,11 @@ BEST_VARIANT = "auto"
 #: hysteretic sets (lab25kn-paper, hifij-hysteretic) it picks linear-lags5 open loop and with the P loop, 2.7-6x
 #: lower worst test-set error than the "voltage-cv" pick (linear-fig4-lags5), the same closed-loop pick, and on
 #: sharghi2020 the same picks as "voltage-cv" (so the same numbers), for about 45 s more per study on 2 loaded
-#: cores ("voltage-cv" is free: the fits' own search costs)
+#: cores ("voltage-cv" is free: the fits' own search costs). "tail-holdout" has no one-record fit but holds out
+#: time at the training amplitudes, while the test sets lie between them: measured on both hysteretic sets with
+#: linear-stopxdot-play-lags5 among the candidates, "displacement-cv" picks at least as well in all 6 (set,
+#: configuration) cells and better in 4 (tail-holdout picks linear-fig4-lags5, 1.9-6x worse, where they differ),
+#: so it stays the default (docs/hysteretic-plant-notes.md)
 SELECTION = "displacement-cv"
 #: "tail-holdout": the fraction of every training record held out at its end (``StudyConfig.holdout_fraction``)
 HOLDOUT_FRACTION = 0.25
