@@ -311,3 +311,36 @@ def test_valve_play_variants_are_candidates_on_the_hysteretic_plant_variant_only
     assert play in forced.variants
     off = _study_config(False, replace(StudyConfig(), valve_play_variants=False), "lab25kn-paper", "hysteretic", None)
     assert play not in off.variants
+
+
+def test_same_configuration_compares_with_linear_lags5_on_its_worst_test_set_in_each_configuration(tmp_path):
+    from lsffc_cosim.paper.numerical import same_configuration
+
+    variants = {"linear-lags5": {"kwargs": {"n_operators": 0}}, "stops": {"kwargs": {"n_operators": 10}},
+                "more-stops": {"kwargs": {"n_operators": 100}}}
+    # open loop: linear-lags5 worst on (3, 12) 8 %; + P only linear-lags5 and stops ran; closed: none of stops
+    rows = [{"model": 1, "test": 2, "lssvm_linear-lags5_max_steady_ne_pct": 2.0, "lssvm_stops_max_steady_ne_pct": 5.0,
+             "lssvm_more-stops_max_steady_ne_pct": 1.0, "lssvm_linear-lags5_ploop_max_steady_ne_pct": 0.5,
+             "lssvm_stops_ploop_max_steady_ne_pct": 0.1, "lssvm_linear-lags5_closedloop_max_steady_ne_pct": 0.3},
+            {"model": 3, "test": 12, "lssvm_linear-lags5_max_steady_ne_pct": 8.0, "lssvm_stops_max_steady_ne_pct": 2.0,
+             "lssvm_more-stops_max_steady_ne_pct": 6.0, "lssvm_linear-lags5_ploop_max_steady_ne_pct": 0.2,
+             "lssvm_stops_ploop_max_steady_ne_pct": 0.4, "lssvm_linear-lags5_closedloop_max_steady_ne_pct": 0.6}]
+    out = same_configuration(rows, variants, ["linear-lags5", "stops"], ["linear-lags5"],
+                             {"open_loop": "more-stops", "ploop": "stops", "closed_loop": "linear-lags5"})
+    op = out["open_loop"]
+    assert op["linear_lags5_worst_test"] == {"model": 3, "test": 12} and op["linear_lags5_worst_pct"] == 8.0
+    assert op["pick"] == "more-stops" and op["pick_on_that_test_pct"] == 6.0 and op["pick_max_pct"] == 6.0
+    assert op["pick_improvement_over_linear_lags5"] == pytest.approx(8.0 / 6.0)
+    # hindsight: the lowest max over the test sets among the stop-operator variants (stops 5 < more-stops 6)
+    assert op["best_stop_operator_by_test_sets"] == "stops" and op["stop_operator_max_pct"] == {"stops": 5.0,
+                                                                                               "more-stops": 6.0}
+    assert op["best_stop_operator_improvement_over_linear_lags5"] == pytest.approx(4.0)
+    pl = out["ploop"]     # linear-lags5's worst + P test is (1, 2): the pick there 0.1
+    assert pl["linear_lags5_worst_test"] == {"model": 1, "test": 2}
+    assert pl["pick_improvement_over_linear_lags5"] == pytest.approx(5.0)
+    assert set(pl["stop_operator_max_pct"]) == {"stops"}
+    cl = out["closed_loop"]
+    assert cl["pick_improvement_over_linear_lags5"] == pytest.approx(1.0) and "best_stop_operator_by_test_sets" not in cl
+    lines = report._same_configuration_lines(out)
+    assert any(ln.startswith("| open loop | 8.000 | model 3 Data #12 | more-stops | 6.000 | 6.000 | 1.33 | stops |")
+               for ln in lines)
