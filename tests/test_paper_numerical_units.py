@@ -340,7 +340,8 @@ def test_same_configuration_compares_with_linear_lags5_on_its_worst_test_set_in_
     assert pl["pick_improvement_over_linear_lags5"] == pytest.approx(5.0)
     assert set(pl["stop_operator_max_pct"]) == {"stops"}
     cl = out["closed_loop"]
-    assert cl["pick_improvement_over_linear_lags5"] == pytest.approx(1.0) and "best_stop_operator_by_test_sets" not in cl
+    assert cl["pick_improvement_over_linear_lags5"] == pytest.approx(1.0)
+    assert "best_stop_operator_by_test_sets" not in cl
     lines = report._same_configuration_lines(out)
     assert any(ln.startswith("| open loop | 8.000 | model 3 Data #12 | more-stops | 6.000 | 6.000 | 1.33 | stops |")
                for ln in lines)
