@@ -171,18 +171,23 @@ def test_a_failing_work_unit_stops_the_study_and_its_workers(tmp_path):
     assert multiprocessing.active_children() == []
 
 
+def _two_linear_candidates(selection: str):
+    """Model 2 only, two linear candidates (linear-lags5, lags2) open and closed loop, under ``selection``."""
+    small = _reduced_config()
+    variants = {"linear-lags5": small.variants["linear-lags5"],
+                "lags2": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 2, "tune": True, "cost": "loo"},
+                          "description": "linear, 2 lags"}}
+    return replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10, variants=variants,
+                   closedloop_variants=("linear-lags5", "lags2"), selection=selection, jobs=1), variants
+
+
 def test_displacement_cv_folds_are_held_out_training_records_run_through_the_plant(tmp_path):
     """selection displacement-cv: the picks are the lowest geometric mean of the fold errors; one fold is
     recomputed here (fit on one training record, feed-forward through the plant FMU on the other, Eq. 7 written
     out), and no fold touches a test record."""
     from lsffc_cosim.paper.numerical import Runner, _fit_model
 
-    small = _reduced_config()
-    variants = {"linear-lags5": small.variants["linear-lags5"],
-                "lags2": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 2, "tune": True, "cost": "loo"},
-                          "description": "linear, 2 lags"}}
-    cfg = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10, variants=variants,
-                  closedloop_variants=("linear-lags5", "lags2"), selection="displacement-cv", jobs=1)
+    cfg, variants = _two_linear_candidates("displacement-cv")
     s = run_numerical_study(tmp_path / "d", progress=False, config=cfg)
     sel = s["best_variant_selection"]
     assert sel["selection"] == "displacement-cv" and sel["voltage_cv_pick"] == min(sel["criterion_v2"],
@@ -222,12 +227,7 @@ def test_tail_holdout_scores_the_held_out_tail_of_whole_training_records_run_thr
     the last 25 % written out), and a second run gives the same bits."""
     from lsffc_cosim.paper.numerical import Runner, _fit_model, _tail_holdout_unit
 
-    small = _reduced_config()
-    variants = {"linear-lags5": small.variants["linear-lags5"],
-                "lags2": {"kwargs": {"n_operators": 0, "kernel": "linear", "lags": 2, "tune": True, "cost": "loo"},
-                          "description": "linear, 2 lags"}}
-    cfg = replace(small, models={2: small.models[2]}, untrained=None, pidf_max_evaluations=10, variants=variants,
-                  closedloop_variants=("linear-lags5", "lags2"), selection="tail-holdout", jobs=1)
+    cfg, variants = _two_linear_candidates("tail-holdout")
     s = run_numerical_study(tmp_path / "d", progress=False, config=cfg)
     sel = s["best_variant_selection"]
     assert sel["selection"] == "tail-holdout" and sel["displacement_cv"] is None
