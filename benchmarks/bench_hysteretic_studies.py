@@ -20,7 +20,7 @@ Runs (each through the CLI's library entry, results kept under --out, default a 
   identified on the rig, the linear feed-forward, the band-limited variants and the best (auto) LS-SVM, with and
   without the PI correction (`lssvm+fb`), trained as before and with the training level/band from the predicted
   target (`training_rms`/`training_band` "auto"), and the variants whose stop-operator thresholds reach the
-  valve play's scale (stopxdot30/50, fig4-50; rows 18-20). ``--only hybrid --hybrid-plant benchmark2020:linear``
+  valve play's scale (stopxdot30/50, fig4-50, stopxdot10-range0.2; rows 18-21). ``--only hybrid --hybrid-plant benchmark2020:linear``
   gives the same rows on the benchmark's own transfer system. Which hysteretic element costs what:
   `benchmarks/bench_hybrid_plant_ablation.py`.
 
@@ -72,6 +72,8 @@ HYBRID_ROWS = (
      {"controller": "lssvm+fb", "ff_variant": "stopxdot50-lags160-bl", "fb_gains": "auto", **AUTO}),
     ("fig4-50-lags160-bl + fb gains auto, training auto",
      {"controller": "lssvm+fb", "ff_variant": "fig4-50-lags160-bl", "fb_gains": "auto", **AUTO}),
+    ("stopxdot10-range0.2-lags160-bl + fb gains auto, training auto",
+     {"controller": "lssvm+fb", "ff_variant": "stopxdot10-range0.2-lags160-bl", "fb_gains": "auto", **AUTO}),
 )
 
 

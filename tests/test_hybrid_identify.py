@@ -205,17 +205,17 @@ def test_auto_loop_keeps_the_variant_with_the_lowest_validation_loop_cost(tmp_pa
 
 # the valve's play (half-width valve_hysteresis/2 of the rated command) needs stop operators of xdot with
 # thresholds at or below its half-width in velocity units; Eq. 6 spaces them by max|xdot_train|/(n+1)
-PLAY_VARIANTS = {"stopxdot30-lags160-bl": (30, ("xdot",)), "stopxdot50-lags160-bl": (50, ("xdot",)),
-                 "fig4-50-lags160-bl": (50, ("x", "xdot"))}
+PLAY_VARIANTS = {"stopxdot30-lags160-bl": (30, ("xdot",), 1.0), "stopxdot50-lags160-bl": (50, ("xdot",), 1.0),
+                 "fig4-50-lags160-bl": (50, ("x", "xdot"), 1.0), "stopxdot10-range0.2-lags160-bl": (10, ("xdot",), 0.2)}
 
 
-@pytest.mark.parametrize("name", ["stopxdot30-lags160-bl", "stopxdot50-lags160-bl",
+@pytest.mark.parametrize("name", ["stopxdot30-lags160-bl", "stopxdot50-lags160-bl", "stopxdot10-range0.2-lags160-bl",
                                   pytest.param("fig4-50-lags160-bl", marks=pytest.mark.slow)])
 def test_play_resolving_variants_have_their_feature_layout_and_eq6_thresholds(name):
     from lsffc_cosim.hybrid.feedforward import DEFAULT_MODEL, FF_VARIANTS, HF_NOISE_STD
     from lsffc_cosim.learning.inverse import InverseHysteresisModel
 
-    n, stops = PLAY_VARIANTS[name]
+    n, stops, scale = PLAY_VARIANTS[name]
     spec = FF_VARIANTS[name]
     assert spec["train"] == {"hf_noise_std": HF_NOISE_STD}   # band-limited training, as the other -bl variants
     params = {**DEFAULT_MODEL, **spec["model"], "tune": False, "gamma": 1e3}
@@ -234,9 +234,11 @@ def test_play_resolving_variants_have_their_feature_layout_and_eq6_thresholds(na
         y = a * y + (1 - a) * dk
         v[k] = y
     banks = m.features_.banks_
-    assert np.allclose(banks["xdot"].thresholds_, np.arange(1, n + 1) / (n + 1) * np.max(np.abs(v)), rtol=1e-12)
+    assert np.allclose(banks["xdot"].thresholds_, np.arange(1, n + 1) / (n + 1) * scale * np.max(np.abs(v)),
+                       rtol=1e-12)
     if "x" in stops:
-        assert np.allclose(banks["x"].thresholds_, np.arange(1, n + 1) / (n + 1) * np.max(np.abs(x)), rtol=1e-12)
+        assert np.allclose(banks["x"].thresholds_, np.arange(1, n + 1) / (n + 1) * scale * np.max(np.abs(x)),
+                           rtol=1e-12)
 
 
 @pytest.mark.slow
@@ -256,6 +258,7 @@ def test_lab25kn_play_half_width_lies_between_the_smallest_thresholds_of_10_and_
     vmax = np.max(np.abs(np.gradient(training_signal("bln", rms, band, fs=FS), 1 / FS)))
     assert vmax / 11 > 2 * half_width          # stopxdot10: coarser than the play
     assert vmax / 51 < 1.5 * half_width        # stopxdot50: at the play's scale
+    assert 0.2 * vmax / 11 < 1.5 * half_width  # stopxdot10-range0.2: the same with 10 operators
 
 
 def test_feed_forward_selections_see_every_variant(monkeypatch):

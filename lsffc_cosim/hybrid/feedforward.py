@@ -69,6 +69,10 @@ FF_VARIANTS: dict[str, dict] = {
                               "train": {"hf_noise_std": HF_NOISE_STD}},
     "stopxdot50-lags160-bl": {"model": {"lags": 160, "n_operators": 50, "stop_inputs": ("xdot",)},
                               "train": {"hf_noise_std": HF_NOISE_STD}},
+    # 10 operators (one ridge over few features) squeezed to the play's scale by ``stop_range``: r_i = i/11 * 0.2
+    # max|xdot_train|, the smallest at the play's half-width (2.2 mm/s on lab25kn), the largest at 22 mm/s
+    "stopxdot10-range0.2-lags160-bl": {"model": {"lags": 160, "n_operators": 10, "stop_inputs": ("xdot",),
+                                                 "stop_range": 0.2}, "train": {"hf_noise_std": HF_NOISE_STD}},
     # the paper's Fig. 4 layout (stop operators of x and of xdot) band-limited: the stops of x hold the direction
     # of the last movement, which the seal friction's sign follows (a Dahl-like memory of x)
     "fig4-50-lags160-bl": {"model": {"lags": 160, "n_operators": 50, "stop_inputs": ("x", "xdot")},
