@@ -20,9 +20,9 @@ Runs (each through the CLI's library entry, results kept under --out, default a 
   identified on the rig, the linear feed-forward, the band-limited variants and the best (auto) LS-SVM, with and
   without the PI correction (`lssvm+fb`), trained as before and with the training level/band from the predicted
   target (`training_rms`/`training_band` "auto"), and the variants whose stop-operator thresholds reach the
-  valve play's scale (stopxdot30/50, fig4-50, stopxdot10-range0.2; rows 18-21). ``--only hybrid --hybrid-plant benchmark2020:linear``
-  gives the same rows on the benchmark's own transfer system. Which hysteretic element costs what:
-  `benchmarks/bench_hybrid_plant_ablation.py`.
+  valve play's scale (stopxdot30/50, fig4-50, stopxdot10-range0.2; rows 18-21).
+  ``--only hybrid --hybrid-plant benchmark2020:linear`` gives the same rows on the benchmark's own transfer system.
+  Which hysteretic element costs what: `benchmarks/bench_hybrid_plant_ablation.py`.
 
 Timings are wall-clock on this machine; they are upper bounds when other work shares the cores (the table prints
 the load average).
