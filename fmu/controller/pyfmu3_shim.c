@@ -8,7 +8,9 @@
  *     dependencies), fmi3OK; a value reference above the FMU's largest (@MAXVR@) is fmi3Error;
  *   - the functions pythonfmu3 leaves unimplemented (listed in lsffc_cosim.control.fmu_python.SHIM_REFUSED):
  *     fmi3Error (getters/setters of types the FMU has no variables of: fmi3OK for zero references), no throw.
- * The forwarders are generated from fmi3FunctionTypes.h by lsffc_cosim.control.fmu_python (@FORWARDERS@).
+ * The forwarders are generated from fmi3FunctionTypes.h by lsffc_cosim.control.fmu_python (at the FORWARDERS mark).
+ *
+ * The loader of the real library and the exit fix: pyfmu_loader.c (inlined at the LOADER mark).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -16,26 +18,7 @@
 #include <string.h>
 #include "fmi3Functions.h"
 
-static void *real_lib;
-static const char REAL_NAME[] = "@REAL@";
-
-static void *real_sym(const char *name) {
-    if (!real_lib) {
-        Dl_info info;
-        char path[4096];
-        const char *slash;
-        size_t dir;
-        if (!dladdr((void *)&real_sym, &info) || !info.dli_fname) return NULL;
-        slash = strrchr(info.dli_fname, '/');
-        dir = slash ? (size_t)(slash - info.dli_fname + 1) : 0;
-        if (dir + sizeof REAL_NAME > sizeof path) return NULL;
-        memcpy(path, info.dli_fname, dir);
-        memcpy(path + dir, REAL_NAME, sizeof REAL_NAME);
-        real_lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-        if (!real_lib) return NULL;
-    }
-    return dlsym(real_lib, name);
-}
+@LOADER@
 
 /* ModelStructure: output value reference, its dependencies dep_vr[dep_first[i] .. dep_first[i + 1]) */
 static const fmi3ValueReference out_vr[@NDEP1@] = {@OUT_VR@};

@@ -158,28 +158,63 @@ SHIM_NO_VARIABLES = tuple(f"fmi3{d}{t}" for t in ("Float32", "Int8", "Int16", "U
 SHIM_ANSWERED = ("fmi3GetNumberOfVariableDependencies", "fmi3GetVariableDependencies")
 
 
-def _fmi3_functions() -> list[tuple[str, str, str, list[str]]]:
-    """(return type, name, parameter text, parameter names) of every function in fmi3FunctionTypes.h."""
+def _fmi_functions(version: int = 3) -> list[tuple[str, str, str, list[str]]]:
+    """(return type, name, parameter text, parameter names) of every function in fmi{version}FunctionTypes.h; a
+    parameter the header leaves unnamed (``fmi2Byte[]``) gets the name ``arg<i>``."""
     import re
 
     from ..fmi.export import fmi_header_dir
 
-    text = (fmi_header_dir() / "fmi3FunctionTypes.h").read_text()
+    text = (fmi_header_dir() / f"fmi{version}FunctionTypes.h").read_text()
     text = re.sub(r"/\*.*?\*/", " ", text, flags=re.S)
     out = []
-    for ret, name, params in re.findall(r"typedef\s+([\w\s\*]+?)\s*\b(fmi3\w+)TYPE\s*\(([^;]*?)\)\s*;", text):
+    pattern = rf"typedef\s+([\w\s\*]+?)\s*\b(fmi{version}\w+)TYPE\s*\(([^;]*?)\)\s*;"
+    for ret, name, params in re.findall(pattern, text):
         params = " ".join(params.split())
-        names = [] if params == "void" else [re.findall(r"(\w+)\s*(?:\[\s*\])?\s*$", p.strip())[0]
-                                               for p in params.split(",")]
-        out.append((" ".join(ret.split()), name, params, names))
+        parts, names = [], []
+        for i, p in ([] if params == "void" else enumerate(params.split(","))):
+            p = p.strip()
+            unnamed = re.fullmatch(r"(const\s+)?(\w+)\s*\[\s*\]", p)
+            if unnamed:
+                p = f"{unnamed.group(1) or ''}{unnamed.group(2)} arg{i}[]"
+            parts.append(p)
+            names.append(re.findall(r"(\w+)\s*(?:\[\s*\])?\s*$", p)[0])
+        out.append((" ".join(ret.split()), name, ", ".join(parts) or params, names))
     return out
+
+
+def _forwarder(version: int, ret: str, name: str, params: str, names: list[str]) -> str:
+    """C function ``name`` that calls the real library's function of that name (see pyfmu_loader.c)."""
+    fail = {"void": "return;", f"fmi{version}Status": f"return fmi{version}Error;",
+            "fmi2Component": "return NULL;", "fmi3Instance": "return NULL;",
+            "const char*": "return fmi2TypesPlatform;" if name == "fmi2GetTypesPlatform"
+            else f"return fmi{version}Version;"}[ret]
+    call = f"f({', '.join(names)})"
+    body = f"{call};" if ret == "void" else f"return {call};"
+    return (f"FMI{version}_Export {ret} {name}({params}) {{\n    static {name}TYPE *f;\n"
+            f"    if (!f) f = ({name}TYPE *)real_sym(\"{name}\");\n    if (!f) {fail}\n    {body}\n}}\n")
+
+
+def _shim_text(template: str, fields: dict) -> str:
+    """A shim template of ``fmu/controller`` with pyfmu_loader.c inlined and every @FIELD@ filled in."""
+    text = (_template_dir() / template).read_text()
+    text = text.replace("@LOADER@", (_template_dir() / "pyfmu_loader.c").read_text())
+    for key, value in fields.items():
+        text = text.replace(f"@{key}@", value)
+    return text
+
+
+def fmi2_shim_source(real_name: str) -> str:
+    """C source of the FMI 2 shim (``fmu/controller/pyfmu2_shim.c`` filled in): forwarders to ``real_name``."""
+    fwd = [_forwarder(2, *f) for f in _fmi_functions(2)]
+    return _shim_text("pyfmu2_shim.c", {"REAL": real_name, "FORWARDERS": "\n".join(fwd)})
 
 
 def fmi3_shim_source(dependencies: dict[int, list[int]], real_name: str, max_vr: int) -> str:
     """C source of the FMI 3 shim (``fmu/controller/pyfmu3_shim.c`` filled in): ``dependencies`` maps each
     output value reference to the value references it depends on directly; ``max_vr``: the largest one."""
     fwd = []
-    for ret, name, params, names in _fmi3_functions():
+    for ret, name, params, names in _fmi_functions(3):
         if name in SHIM_ANSWERED:
             continue
         if name in SHIM_REFUSED or name in SHIM_NO_VARIABLES:
@@ -187,12 +222,7 @@ def fmi3_shim_source(dependencies: dict[int, list[int]], real_name: str, max_vr:
             ok = "nValueReferences == 0 ? fmi3OK : fmi3Error" if name in SHIM_NO_VARIABLES else "fmi3Error"
             fwd.append(f"FMI3_Export {ret} {name}({params}) {{\n    {unused}\n    return {ok};\n}}\n")
             continue
-        fail = {"void": "return;", "fmi3Status": "return fmi3Error;", "fmi3Instance": "return NULL;",
-                "const char*": "return fmi3Version;"}[ret]
-        call = f"f({', '.join(names)})"
-        body = f"{call};" if ret == "void" else f"return {call};"
-        fwd.append(f"FMI3_Export {ret} {name}({params}) {{\n    static {name}TYPE *f;\n"
-                   f"    if (!f) f = ({name}TYPE *)real_sym(\"{name}\");\n    if (!f) {fail}\n    {body}\n}}\n")
+        fwd.append(_forwarder(3, ret, name, params, names))
     outs = sorted(dependencies)
     first = [0]
     deps = []
@@ -203,10 +233,7 @@ def fmi3_shim_source(dependencies: dict[int, list[int]], real_name: str, max_vr:
               "NDEP1P": str(len(outs) + 1), "NDEPVR": str(max(len(deps), 1)),
               "OUT_VR": ", ".join(map(str, outs)) or "0", "DEP_FIRST": ", ".join(map(str, first)),
               "DEP_VR": ", ".join(map(str, deps)) or "0", "FORWARDERS": "\n".join(fwd)}
-    text = (_template_dir() / "pyfmu3_shim.c").read_text()
-    for key, value in fields.items():
-        text = text.replace(f"@{key}@", value)
-    return text
+    return _shim_text("pyfmu3_shim.c", fields)
 
 
 def _install_fmi3_shim(entries: dict, md: ET.Element, cfg: dict, tmp: Path) -> dict:
@@ -234,6 +261,31 @@ def _install_fmi3_shim(entries: dict, md: ET.Element, cfg: dict, tmp: Path) -> d
     out[f"binaries/x86_64-linux/{real}"] = (item, data)
     out[binary] = (item, lib.read_bytes())
     out["sources/lsffc_pyfmu3_shim.c"] = (item, src.read_bytes())
+    return out
+
+
+def _install_fmi2_shim(entries: dict, md: ET.Element, tmp: Path) -> dict:
+    """pythonfmu's Linux x86_64 binary moves to ``<id>_pythonfmu.so``; the shim (`fmi2_shim_source`), compiled
+    here, becomes ``<id>.so``. The other platforms' binaries stay pythonfmu's own."""
+    from ..cbuild import compile_c
+    from ..errors import RunError
+    from ..fmi.export import fmi_header_dir
+
+    ident = md.find("CoSimulation").get("modelIdentifier")
+    binary = f"binaries/linux64/{ident}.so"
+    if binary not in entries:
+        raise RunError(f"pythonfmu built no {binary}")
+    real = f"{ident}_pythonfmu.so"
+    src = tmp / "pyfmu2_shim.c"
+    src.write_text(fmi2_shim_source(real))
+    lib = tmp / f"{ident}_shim2.so"
+    compile_c(["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", f"-I{fmi_header_dir()}", str(src),
+               "-ldl"], lib, "the FMI 2 shim")
+    item, data = entries.pop(binary)
+    out = dict(entries)
+    out[f"binaries/linux64/{real}"] = (item, data)
+    out[binary] = (item, lib.read_bytes())
+    out["sources/lsffc_pyfmu2_shim.c"] = (item, src.read_bytes())
     return out
 
 
@@ -387,7 +439,8 @@ def build_slave_fmu(slave_class: str, out: str | os.PathLike, *, fmi: int = 2, p
 def _finalize(built: Path, dest: Path, cfg: dict, fmi: int, tmp: Path) -> None:
     """Rewrite modelDescription.xml (output dependencies and InitialUnknowns, which pythonfmu omits and
     `fmpy validate` reports; units; DefaultExperiment; description; a GUID / instantiation token derived from the
-    content instead of pythonfmu's time-based one) and, for FMI 3, put the shim in front of pythonfmu3's binary."""
+    content instead of pythonfmu's time-based one) and put the shim in front of pythonfmu's / pythonfmu3's Linux
+    binary."""
     with zipfile.ZipFile(built) as zin:
         entries = {item.filename: (item, zin.read(item.filename)) for item in zin.infolist()}
     md = ET.fromstring(entries.pop("modelDescription.xml")[1])
@@ -395,6 +448,7 @@ def _finalize(built: Path, dest: Path, cfg: dict, fmi: int, tmp: Path) -> None:
         md.set("description", cfg["description"])
     if fmi == 2:
         _fix_structure_fmi2(md, cfg)
+        entries = _install_fmi2_shim(entries, md, tmp)
     else:
         _fix_structure_fmi3(md, cfg)
         entries = _install_fmi3_shim(entries, md, cfg, tmp)
