@@ -22,7 +22,6 @@ load (the table prints the load).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import tempfile
@@ -89,19 +88,6 @@ def residuals(x_t: np.ndarray, x_act: np.ndarray, fs: float) -> list[float]:
     return out
 
 
-def write_copy(out: Path, label: str, overrides: dict) -> Path:
-    from lsffc_cosim.plant.params import resolve
-
-    src = json.loads(resolve("lab25kn").read_text())
-    src["name"] = "lab25kn-" + label.replace(" ", "-").replace("+", "and")
-    src["description"] = f"diagnosis copy of lab25kn ({label}): " + src["description"]
-    for k, v in overrides.items():
-        src["parameters"][k] = {**src["parameters"][k], "value": v, "source": f"diagnosis: {label}"}
-    path = out / f"{src['name']}.json"
-    path.write_text(json.dumps(src, indent=1))
-    return path
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=None, help="keep the copies and runs here (default: a temporary folder)")
@@ -111,6 +97,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="labels of COPIES to run, comma-separated (default all)")
     args = ap.parse_args(argv)
     from lsffc_cosim.hybrid.run import run_hybrid
+    from lsffc_cosim.plant.params import write_copy
 
     tmp = None
     if args.out is None:
@@ -124,7 +111,9 @@ def main(argv=None) -> int:
     for i, (label, overrides, variant) in enumerate(COPIES):
         if only is not None and label not in only:
             continue
-        plant = "lab25kn" if overrides is None else str(write_copy(out, label, overrides))
+        plant = "lab25kn" if overrides is None else str(write_copy(
+            "lab25kn", out, overrides, "lab25kn-" + label.replace(" ", "-").replace("+", "and"),
+            f"diagnosis copy of lab25kn ({label})"))
         run_dir = out / f"run-{i:02d}"
         s = run_hybrid(structure="case1", record="elcentro", scale=0.4, controller="lssvm+fb", out_dir=run_dir,
                        progress=False, plant=plant, variant=variant, ff_variant=args.ff_variant,

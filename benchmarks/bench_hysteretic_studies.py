@@ -184,19 +184,6 @@ def _same_configuration_rows(name: str, s: dict) -> list[list]:
     return out
 
 
-def _without_valve_hysteresis(src: str, out: Path) -> Path:
-    """A copy of the parameter set ``src`` with valve_hysteresis = 0 (everything else equal), as a user FILE."""
-    from lsffc_cosim.plant.params import resolve
-
-    doc = json.loads(resolve(src).read_text())
-    doc["name"] = f"{src}-no-valve-hysteresis"
-    doc["parameters"]["valve_hysteresis"]["value"] = 0.0
-    doc["parameters"]["valve_hysteresis"]["source"] = "bench_hysteretic_studies: switched off (attribution run)"
-    path = out / f"{doc['name']}.json"
-    path.write_text(json.dumps(doc, indent=1))
-    return path
-
-
 def experimental(out: Path, quick: bool, plant: str = "hifij-hysteretic", tag: str = "") -> list[list]:
     from lsffc_cosim.paper.experimental import run_experimental_study
     from lsffc_cosim.paper.experimental_protocols import VARIANTS
@@ -232,7 +219,11 @@ def experimental(out: Path, quick: bool, plant: str = "hifij-hysteretic", tag: s
 def experimental_attribution(out: Path, quick: bool) -> list[list]:
     """The experimental study again on hifij-hysteretic with valve_hysteresis = 0: what the valve's hysteresis
     costs the Table 7 figures (the plant of the study itself is never changed)."""
-    return experimental(out, quick, str(_without_valve_hysteresis("hifij-hysteretic", out)),
+    from lsffc_cosim.plant.params import write_copy
+
+    copy = write_copy("hifij-hysteretic", out, {"valve_hysteresis": 0.0}, "hifij-hysteretic-no-valve-hysteresis",
+                      "bench_hysteretic_studies: valve hysteresis switched off (attribution run)")
+    return experimental(out, quick, str(copy),
                         " (valve hysteresis 0)")
 
 

@@ -236,56 +236,37 @@ def fmi3_shim_source(dependencies: dict[int, list[int]], real_name: str, max_vr:
     return _shim_text("pyfmu3_shim.c", fields)
 
 
-def _install_fmi3_shim(entries: dict, md: ET.Element, cfg: dict, tmp: Path) -> dict:
-    """pythonfmu3's Linux binary moves to ``<id>_pythonfmu3.so``; the shim, compiled here, becomes ``<id>.so``.
-    Binaries for other platforms (unpatched) are dropped: the FMU is for Linux x86_64 hosts."""
+def _install_shim(entries: dict, md: ET.Element, fmi: int, tmp: Path) -> dict:
+    """pythonfmu's / pythonfmu3's Linux x86_64 binary moves to ``<id>_pythonfmu[3].so``; the shim
+    (`fmi2_shim_source` / `fmi3_shim_source`), compiled here, becomes ``<id>.so``, its source
+    ``sources/lsffc_pyfmu<fmi>_shim.c``. FMI 2: the other platforms' binaries stay pythonfmu's own; FMI 3: they are
+    dropped (pythonfmu3's throw from unimplemented functions would end their hosts), the FMU is for Linux x86_64."""
     from ..cbuild import compile_c
     from ..errors import RunError
     from ..fmi.export import fmi_header_dir
 
     ident = md.find("CoSimulation").get("modelIdentifier")
-    binary = f"binaries/x86_64-linux/{ident}.so"
+    platform, tool = ("linux64", "pythonfmu") if fmi == 2 else ("x86_64-linux", "pythonfmu3")
+    binary = f"binaries/{platform}/{ident}.so"
     if binary not in entries:
-        raise RunError(f"pythonfmu3 built no {binary}")
-    real = f"{ident}_pythonfmu3.so"
-    deps = {int(o.get("valueReference")): [int(d) for d in o.get("dependencies", "").split()]
-            for o in md.find("ModelStructure").findall("Output")}
-    src = tmp / "pyfmu3_shim.c"
-    max_vr = max(int(v.get("valueReference")) for v in md.find("ModelVariables"))
-    src.write_text(fmi3_shim_source(deps, real, max_vr))
-    lib = tmp / f"{ident}.so"
+        raise RunError(f"{tool} built no {binary}")
+    real = f"{ident}_{tool}.so"
+    if fmi == 2:
+        text = fmi2_shim_source(real)
+    else:
+        deps = {int(o.get("valueReference")): [int(d) for d in o.get("dependencies", "").split()]
+                for o in md.find("ModelStructure").findall("Output")}
+        text = fmi3_shim_source(deps, real, max(int(v.get("valueReference")) for v in md.find("ModelVariables")))
+    src = tmp / f"pyfmu{fmi}_shim.c"
+    src.write_text(text)
+    lib = tmp / f"{ident}_shim{fmi}.so"
     compile_c(["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", f"-I{fmi_header_dir()}", str(src),
-               "-ldl"], lib, "the FMI 3 shim")
+               "-ldl"], lib, f"the FMI {fmi} shim")
     item, data = entries.pop(binary)
-    out = {k: v for k, v in entries.items() if not k.startswith("binaries/")}
-    out[f"binaries/x86_64-linux/{real}"] = (item, data)
+    out = dict(entries) if fmi == 2 else {k: v for k, v in entries.items() if not k.startswith("binaries/")}
+    out[f"binaries/{platform}/{real}"] = (item, data)
     out[binary] = (item, lib.read_bytes())
-    out["sources/lsffc_pyfmu3_shim.c"] = (item, src.read_bytes())
-    return out
-
-
-def _install_fmi2_shim(entries: dict, md: ET.Element, tmp: Path) -> dict:
-    """pythonfmu's Linux x86_64 binary moves to ``<id>_pythonfmu.so``; the shim (`fmi2_shim_source`), compiled
-    here, becomes ``<id>.so``. The other platforms' binaries stay pythonfmu's own."""
-    from ..cbuild import compile_c
-    from ..errors import RunError
-    from ..fmi.export import fmi_header_dir
-
-    ident = md.find("CoSimulation").get("modelIdentifier")
-    binary = f"binaries/linux64/{ident}.so"
-    if binary not in entries:
-        raise RunError(f"pythonfmu built no {binary}")
-    real = f"{ident}_pythonfmu.so"
-    src = tmp / "pyfmu2_shim.c"
-    src.write_text(fmi2_shim_source(real))
-    lib = tmp / f"{ident}_shim2.so"
-    compile_c(["-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", f"-I{fmi_header_dir()}", str(src),
-               "-ldl"], lib, "the FMI 2 shim")
-    item, data = entries.pop(binary)
-    out = dict(entries)
-    out[f"binaries/linux64/{real}"] = (item, data)
-    out[binary] = (item, lib.read_bytes())
-    out["sources/lsffc_pyfmu2_shim.c"] = (item, src.read_bytes())
+    out[f"sources/lsffc_pyfmu{fmi}_shim.c"] = (item, src.read_bytes())
     return out
 
 
@@ -448,10 +429,9 @@ def _finalize(built: Path, dest: Path, cfg: dict, fmi: int, tmp: Path) -> None:
         md.set("description", cfg["description"])
     if fmi == 2:
         _fix_structure_fmi2(md, cfg)
-        entries = _install_fmi2_shim(entries, md, tmp)
     else:
         _fix_structure_fmi3(md, cfg)
-        entries = _install_fmi3_shim(entries, md, cfg, tmp)
+    entries = _install_shim(entries, md, fmi, tmp)
     _add_units_and_experiment(md, cfg, fmi)
     key = "guid" if fmi == 2 else "instantiationToken"
     md.set(key, "")

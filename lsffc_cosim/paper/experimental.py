@@ -189,8 +189,10 @@ def select_variant(models: dict, record_cv: dict | None = None) -> tuple[str, di
     it ({name: `record_cv` result}): the lowest geometric mean of the held-out NE (``record-cv``)."""
     costs = {}
     for name, model in models.items():
-        c = (record_cv[name]["gm_pct"] if name in record_cv else None) if record_cv is not None else \
-            (getattr(model, "tuning_", None) or {}).get("best_cost")
+        if record_cv is None:
+            c = (getattr(model, "tuning_", None) or {}).get("best_cost")
+        else:
+            c = record_cv.get(name, {}).get("gm_pct")
         if c is not None and math.isfinite(c):
             costs[name] = float(c)
     if not costs:

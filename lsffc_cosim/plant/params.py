@@ -122,6 +122,25 @@ def resolve(name_or_path) -> Path:
     return path
 
 
+def write_copy(name_or_path, out_dir, overrides: dict, name: str, why: str) -> Path:
+    """``OUT_DIR/NAME.json``: the parameter set ``name_or_path`` with the values of ``overrides`` (SI) replaced,
+    everything else equal (e.g. an element switched off to measure its share); each replaced value's source and
+    the description say ``why``. Use it as ``--plant FILE``."""
+    import json
+
+    from ..atomic import write_text
+
+    doc = json.loads(resolve(name_or_path).read_text())
+    unknown = [k for k in overrides if k not in doc["parameters"]]
+    if unknown:
+        raise InputError(f"{resolve(name_or_path)}: no parameter {', '.join(map(repr, unknown))} to replace")
+    doc["name"] = name
+    doc["description"] = f"{why}: " + doc.get("description", "")
+    for k, v in overrides.items():
+        doc["parameters"][k] = {**doc["parameters"][k], "value": v, "source": why}
+    return write_text(Path(out_dir) / f"{name}.json", json.dumps(doc, indent=1))
+
+
 def load_params(name_or_path) -> ParamSet:
     """Load and check a parameter set: built-in name, JSON path, a `ParamSet`, or a flat ``{key: SI value}`` dict
     (optional ``command_unit``, default ``"m"``) such as a modified copy of a loaded set.
